@@ -1,0 +1,421 @@
+"""The sample-based GED regularizer (paper Sec. 3, DESIGN Sec. 1).
+
+Actions live in the normalized box [-1, 1]^n and ``u`` is the uniform law on it.
+ACED maximizes ``F(q) = -d~_phi^2(q, u)``, the per-dimension squared generalized
+energy distance to the uniform, estimated from N >= 2 samples per state with the
+unbiased estimator of the paper's eq. (4):
+
+    F^ = 1/(N(N-1)) sum_{i != j} g(a^i, a^j) + 1/N sum_i f(a^i) + const
+    g(a, a') = sum_d phi((a_d - a'_d)^2 + eps),  f(a) = -2 sum_d m(a_d),
+    m(x) = E_{y~U[-1,1]} phi((x - y)^2),  const = n E_{y,y'~U[-1,1]} phi((y - y')^2).
+
+Everything here is float64 and vectorised over samples and states.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+EPS = 1e-6  # added to z in the pair term only (the authors' value): equal samples stay finite
+ACTION_CLIP = 1.0 - 1e-6  # actions are clipped to +-this before m and m' (log is singular at the ends)
+
+PHI_FORMS = "power-K (0 < K < 1), log, log1p-K, frac-K, exp-K (K > 0); e.g. power-0.25"
+
+
+# ---------------------------------------------------------------------------
+# erf without scipy
+
+
+_ERF_NODES, _ERF_WEIGHTS = np.polynomial.legendre.leggauss(64)
+_ERF_NODES = 0.5 * (_ERF_NODES + 1.0)  # Gauss-Legendre on [0, 1]
+_ERF_WEIGHTS = 0.5 * _ERF_WEIGHTS
+
+
+def erf(x: np.ndarray) -> np.ndarray:
+    """Elementwise erf(x) = 2/sqrt(pi) int_0^x exp(-t^2) dt, to double precision.
+
+    The integrand is entire, so 64-point Gauss-Legendre on [0, x] is exact to
+    rounding for |x| <= 6; beyond, erf is +-1 to within 2e-17.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    xc = np.clip(x, -6.0, 6.0)
+    t = xc[..., None] * _ERF_NODES
+    return (2.0 / math.sqrt(math.pi)) * xc * (np.exp(-t * t) @ _ERF_WEIGHTS)
+
+
+def _xlogx(x: np.ndarray) -> np.ndarray:
+    """x log x with 0 log 0 = 0."""
+    x = np.asarray(x, dtype=np.float64)
+    safe = np.where(x > 0, x, 1.0)
+    return np.where(x > 0, x * np.log(safe), 0.0)
+
+
+# ---------------------------------------------------------------------------
+# The phi family
+
+
+@dataclass(frozen=True)
+class Phi:
+    """phi(z) on squared distances z >= 0, with what the regularizer needs of it.
+
+    Subclasses give phi, phi', ``G(t) = int_0^t phi(s^2) ds`` and
+    ``H(z) = int_0^z phi(s) ds``; the uniform terms follow from those in closed form.
+    """
+
+    name: str
+
+    def __call__(self, z):
+        raise NotImplementedError
+
+    def deriv(self, z):
+        raise NotImplementedError
+
+    def G(self, t):
+        raise NotImplementedError
+
+    def H(self, z):
+        raise NotImplementedError
+
+    def uniform_mean(self, x):
+        """m(x) = E_{y~U[-1,1]} phi((x - y)^2) for x in [-1, 1], elementwise, exact."""
+        x = np.clip(np.asarray(x, dtype=np.float64), -1.0, 1.0)
+        return 0.5 * (self.G(x + 1.0) - self.G(x - 1.0))
+
+    def uniform_mean_deriv(self, x):
+        """m'(x) = (phi((1+x)^2) - phi((1-x)^2)) / 2."""
+        x = np.asarray(x, dtype=np.float64)
+        return 0.5 * (self((1.0 + x) ** 2) - self((1.0 - x) ** 2))
+
+    def uniform_pair_mean(self) -> float:
+        """C = E_{y,y'~U[-1,1]} phi((y - y')^2) = 1/2 int_0^2 phi(t^2)(2 - t) dt = G(2) - H(4)/4."""
+        return float(self.G(2.0) - self.H(4.0) / 4.0)
+
+    def __repr__(self) -> str:
+        return f"Phi('{self.name}')"
+
+
+@dataclass(frozen=True, repr=False)
+class PowerPhi(Phi):
+    k: float
+
+    def __call__(self, z):
+        return np.power(z, self.k)
+
+    def deriv(self, z):
+        return self.k * np.power(z, self.k - 1.0)
+
+    def G(self, t):
+        p = 2.0 * self.k + 1.0
+        return np.sign(t) * np.power(np.abs(t), p) / p
+
+    def H(self, z):
+        return np.power(z, self.k + 1.0) / (self.k + 1.0)
+
+
+@dataclass(frozen=True, repr=False)
+class LogPhi(Phi):
+    def __call__(self, z):
+        with np.errstate(divide="ignore"):
+            return np.log(z)
+
+    def deriv(self, z):
+        return 1.0 / np.asarray(z, dtype=np.float64)
+
+    def G(self, t):
+        # int_0^t 2 log|s| ds = 2 (t log|t| - t)
+        return 2.0 * (np.sign(t) * _xlogx(np.abs(t)) - t)
+
+    def H(self, z):
+        return _xlogx(z) - z
+
+
+@dataclass(frozen=True, repr=False)
+class Log1pPhi(Phi):
+    k: float
+
+    def __call__(self, z):
+        return np.log1p(self.k * np.asarray(z, dtype=np.float64))
+
+    def deriv(self, z):
+        return self.k / (1.0 + self.k * np.asarray(z, dtype=np.float64))
+
+    def G(self, t):
+        r = math.sqrt(self.k)
+        return t * np.log1p(self.k * t * t) - 2.0 * t + (2.0 / r) * np.arctan(r * t)
+
+    def H(self, z):
+        return (1.0 + self.k * z) * np.log1p(self.k * z) / self.k - z
+
+
+@dataclass(frozen=True, repr=False)
+class FracPhi(Phi):
+    k: float
+
+    def __call__(self, z):
+        z = np.asarray(z, dtype=np.float64)
+        return z / (z + self.k)
+
+    def deriv(self, z):
+        return self.k / (np.asarray(z, dtype=np.float64) + self.k) ** 2
+
+    def G(self, t):
+        r = math.sqrt(self.k)
+        return t - r * np.arctan(t / r)
+
+    def H(self, z):
+        return z - self.k * np.log1p(z / self.k)
+
+
+@dataclass(frozen=True, repr=False)
+class ExpPhi(Phi):
+    k: float
+
+    def __call__(self, z):
+        return -np.expm1(-self.k * np.asarray(z, dtype=np.float64))
+
+    def deriv(self, z):
+        return self.k * np.exp(-self.k * np.asarray(z, dtype=np.float64))
+
+    def G(self, t):
+        r = math.sqrt(self.k)
+        return t - math.sqrt(math.pi) / (2.0 * r) * erf(r * np.asarray(t, dtype=np.float64))
+
+    def H(self, z):
+        return z + np.expm1(-self.k * z) / self.k
+
+
+_FAMILIES = {"power": PowerPhi, "log1p": Log1pPhi, "frac": FracPhi, "exp": ExpPhi}
+
+
+def get_phi(name: str | Phi) -> Phi:
+    """The phi named ``power-K`` (0<K<1), ``log``, ``log1p-K``, ``frac-K`` or ``exp-K`` (K>0)."""
+    if isinstance(name, Phi):
+        return name
+    text = str(name).strip().lower()
+    if text == "log":
+        return LogPhi("log")
+    match = re.fullmatch(r"(power|log1p|frac|exp)-([0-9]*\.?[0-9]+(?:e[-+]?[0-9]+)?)", text)
+    if not match:
+        raise ValueError(f"unknown phi '{name}': valid forms are {PHI_FORMS}")
+    family, k = match.group(1), float(match.group(2))
+    if family == "power" and not 0.0 < k < 1.0:
+        raise ValueError(f"phi '{name}' needs 0 < K < 1 (power-K with K >= 1 is not a valid GED kernel); valid forms are {PHI_FORMS}")
+    if k <= 0.0 or not math.isfinite(k):
+        raise ValueError(f"phi '{name}' needs K > 0; valid forms are {PHI_FORMS}")
+    return _FAMILIES[family](f"{family}-{match.group(2)}", k)
+
+
+# ---------------------------------------------------------------------------
+# Pairs of samples
+
+
+@lru_cache(maxsize=None)
+def _pairs(n_samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Indices (i, j) of the pairs i < j and the (N, P) incidence matrix (+1 at i, -1 at j)."""
+    i, j = np.triu_indices(n_samples, 1)
+    incidence = np.zeros((n_samples, i.size))
+    incidence[i, np.arange(i.size)] = 1.0
+    incidence[j, np.arange(i.size)] = -1.0
+    return i, j, incidence
+
+
+def _check_actions(actions) -> np.ndarray:
+    a = np.asarray(actions, dtype=np.float64)
+    if a.ndim != 3:
+        raise ValueError(f"actions must have shape (N, B, n), got {a.shape}")
+    if a.shape[0] < 2:
+        raise ValueError(f"the sample-based regularizer needs N >= 2 samples per state (there is no pair), got N = {a.shape[0]}")
+    return a
+
+
+def _pair_term(a: np.ndarray, phi: Phi, per_dim: bool) -> tuple[np.ndarray, np.ndarray]:
+    """1/(N(N-1)) sum_{i != j} g(a^i, a^j) over (N, B, n) samples and its gradient.
+
+    Each unordered pair is computed once; the incidence matmul sends +grad to i, -grad to j.
+    """
+    n_samples = a.shape[0]
+    i, j, incidence = _pairs(n_samples)
+    diff = a[i] - a[j]  # (P, B, n)
+    scale = 2.0 / (n_samples * (n_samples - 1))
+    if per_dim:
+        z = diff * diff + EPS
+        value = scale * phi(z).sum(axis=(0, 2))
+        dpair = (2.0 * scale) * phi.deriv(z) * diff
+    else:
+        z = np.einsum("pbd,pbd->pb", diff, diff) + EPS
+        value = scale * phi(z).sum(axis=0)
+        dpair = (2.0 * scale) * phi.deriv(z)[..., None] * diff
+    grad = np.tensordot(incidence, dpair, axes=1)
+    return value, grad
+
+
+# ---------------------------------------------------------------------------
+# The regularizer and its exact gradient
+
+
+def regularizer_value_and_grad(
+    actions: np.ndarray,
+    phi: str | Phi,
+    per_dim: bool = True,
+    n_uniform: int = 16,
+    rng: np.random.Generator | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Unbiased estimate of F = -d~_phi^2(q, u) per state and its gradient.
+
+    actions: (N, B, n) samples in [-1, 1], N >= 2 per state.
+    Returns values (B,) and grads (N, B, n) = dF^/d actions, both float64.
+    ``per_dim=False`` gives the joint form -d_phi^2(q, u) instead, whose uniform
+    term E_{a'~u} phi(||a - a'||^2) is estimated from ``n_uniform`` uniform draws
+    per state taken from ``rng`` (required then).
+    """
+    a = _check_actions(actions)
+    phi = get_phi(phi)
+    n_samples, batch, n_dim = a.shape
+    value, grad = _pair_term(a, phi, per_dim)
+    if per_dim:
+        ac = np.clip(a, -ACTION_CLIP, ACTION_CLIP)
+        value += (-2.0 / n_samples) * phi.uniform_mean(ac).sum(axis=(0, 2))
+        grad += (-2.0 / n_samples) * phi.uniform_mean_deriv(ac)
+        value += n_dim * phi.uniform_pair_mean()
+    else:
+        if rng is None:
+            raise ValueError("the joint regularizer (per_dim=False) estimates its uniform term by Monte Carlo: pass rng")
+        if n_uniform < 1:
+            raise ValueError(f"n_uniform must be >= 1, got {n_uniform}")
+        u = rng.uniform(-1.0, 1.0, size=(n_uniform, batch, n_dim))
+        du = a[:, None] - u[None]  # (N, M, B, n)
+        zu = np.einsum("nmbd,nmbd->nmb", du, du)
+        value += (-2.0 / n_samples) * phi(zu).mean(axis=1).sum(axis=0)
+        grad += (-4.0 / (n_samples * n_uniform)) * np.einsum("nmb,nmbd->nbd", phi.deriv(zu), du)
+        value += joint_pair_constant(phi, n_dim)
+    return value, grad
+
+
+def internal_energy_value_and_grad(actions: np.ndarray, phi: str | Phi, per_dim: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """The pair term alone, E_{a,a'~q} g(a, a') ("internal energy", paper Sec. 5.3).
+
+    actions: (N, B, n). Returns values (B,), grads (N, B, n).
+    """
+    return _pair_term(_check_actions(actions), get_phi(phi), per_dim)
+
+
+def gmd_value_and_grad(actions: np.ndarray, per_dim: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Gini mean difference E|a - a'| (paper Sec. 3.5): sum_d |a_d - a'_d|, or ||a - a'|| jointly.
+
+    actions: (N, B, n). Returns values (B,), grads (N, B, n); the subgradient at a tie is 0.
+    """
+    a = _check_actions(actions)
+    n_samples = a.shape[0]
+    i, j, incidence = _pairs(n_samples)
+    diff = a[i] - a[j]
+    scale = 2.0 / (n_samples * (n_samples - 1))
+    if per_dim:
+        value = scale * np.abs(diff).sum(axis=(0, 2))
+        dpair = scale * np.sign(diff)
+    else:
+        norm = np.sqrt(np.einsum("pbd,pbd->pb", diff, diff))
+        value = scale * norm.sum(axis=0)
+        dpair = scale * diff / np.where(norm > 0, norm, 1.0)[..., None]
+    return value, np.tensordot(incidence, dpair, axes=1)
+
+
+@lru_cache(maxsize=None)
+def joint_pair_constant(phi: Phi, n_dim: int) -> float:
+    """E_{y,y'~u} phi(||y - y'||^2) on [-1, 1]^n: exact for n = 1, else a fixed-seed
+    Monte Carlo over 2^21 pairs (standard error below 1e-3 of the value), computed once."""
+    if n_dim == 1:
+        return phi.uniform_pair_mean()
+    rng = np.random.default_rng(20200612)
+    total, count = 0.0, 0
+    for _ in range(32):
+        t = rng.uniform(-1, 1, size=(65536, n_dim)) - rng.uniform(-1, 1, size=(65536, n_dim))
+        total += float(phi(np.einsum("kd,kd->k", t, t)).sum())
+        count += t.shape[0]
+    return total / count
+
+
+# ---------------------------------------------------------------------------
+# Exact distances between discrete distributions
+
+
+def _as_points(x) -> np.ndarray:
+    x = np.asarray(x, dtype=np.float64)
+    return x[:, None] if x.ndim == 1 else x
+
+
+def _check_weights(w, k: int, label: str) -> np.ndarray:
+    w = np.asarray(w, dtype=np.float64)
+    if w.shape != (k,):
+        raise ValueError(f"weights {label} must have shape ({k},), got {w.shape}")
+    if np.any(w < 0) or not np.isclose(w.sum(), 1.0, atol=1e-8):
+        raise ValueError(f"weights {label} must be non-negative and sum to 1")
+    return w
+
+
+def energy_distance2(x, wx, y, wy, phi: str | Phi, per_dim: bool = False) -> float:
+    """Exact squared GED between sum_k wx_k delta(x_k) and sum_l wy_l delta(y_l).
+
+    x: (K, n) or (K,), wx: (K,); y: (L, n) or (L,), wy: (L,).
+    d^2 = 2 E_{x,y} phi - E_{x,x'} phi - E_{y,y'} phi over all pairs, i = j included
+    (phi is taken at z + eps throughout, so d(p, p) = 0 exactly). ``per_dim=True``
+    gives d~^2, the sum over dimensions of the squared GED of the marginals.
+    """
+    phi = get_phi(phi)
+    x, y = _as_points(x), _as_points(y)
+    if x.shape[1] != y.shape[1]:
+        raise ValueError(f"points have {x.shape[1]} and {y.shape[1]} dimensions")
+    wx, wy = _check_weights(wx, x.shape[0], "wx"), _check_weights(wy, y.shape[0], "wy")
+
+    def cross(p, wp, q, wq):
+        d = p[:, None, :] - q[None, :, :]
+        z = d * d if per_dim else np.einsum("kld,kld->kl", d, d)[..., None]
+        return float(np.einsum("k,kld,l->", wp, phi(z + EPS), wq))
+
+    return 2.0 * cross(x, wx, y, wy) - cross(x, wx, x, wx) - cross(y, wy, y, wy)
+
+
+# ---------------------------------------------------------------------------
+# The automatic-alpha target
+
+
+def target_value(phi: str | Phi, n: int, std: float = 0.09) -> float:
+    """T = F of the law of tanh(std Z), Z ~ N(0, I_n) (the authors' heuristic, DESIGN Sec. 2).
+
+    Deterministic quadrature (no sampling); the per-dimension value times n.
+    """
+    if not std > 0:
+        raise ValueError(f"the target std must be > 0, got {std}")
+    return n * _target_value_1d(get_phi(phi), float(std))
+
+
+@lru_cache(maxsize=None)
+def _target_value_1d(phi: Phi, std: float) -> float:
+    """F(law of tanh(std Z)) in one dimension: E phi((a - a')^2) - 2 E m(a) + C.
+
+    With u = (z - z')/sqrt2, v = (z + z')/sqrt2 (independent standard normals),
+    a - a' = sinh(sqrt2 std u) / (cosh(std z) cosh(std z')). The pair expectation
+    is 2 int_0^inf N(u) E_v phi(D^2) du; the substitution u = 10 t^4 smooths the
+    singularity of phi at D = 0 for Gauss-Legendre in t, Gauss-Hermite in v.
+    """
+    zs, wz = np.polynomial.hermite_e.hermegauss(120)
+    wz = wz / math.sqrt(2.0 * math.pi)
+    tl, wl = np.polynomial.legendre.leggauss(400)
+    t = 0.5 * (tl + 1.0)
+    wt = 0.5 * wl
+    u = 10.0 * t**4
+    du_dt = 40.0 * t**3
+    v = zs
+    z1 = (v[None, :] + u[:, None]) / math.sqrt(2.0)
+    z2 = (v[None, :] - u[:, None]) / math.sqrt(2.0)
+    d = np.sinh(math.sqrt(2.0) * std * u)[:, None] / (np.cosh(std * z1) * np.cosh(std * z2))
+    inner = phi(d * d + EPS) @ wz  # E_v, per node u; eps as in the estimator's pair term
+    normal_u = np.exp(-0.5 * u * u) / math.sqrt(2.0 * math.pi)
+    pair = 2.0 * float(np.sum(wt * du_dt * normal_u * inner))
+    a = np.clip(np.tanh(std * zs), -ACTION_CLIP, ACTION_CLIP)
+    uniform = float(phi.uniform_mean(a) @ wz)
+    return pair - 2.0 * uniform + phi.uniform_pair_mean()

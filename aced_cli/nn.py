@@ -1,0 +1,202 @@
+"""Hand-written dense networks: init, forward, backward, Adam and Polyak averaging.
+
+Parameters are plain dicts of named arrays (``W0, b0, W1, b1, ...``), so they are
+also the checkpoint format. Nothing is stored on objects: ``forward`` returns the
+cache that ``backward`` needs, and ``backward`` returns the input gradient apart
+from the parameter gradients (the actor loss needs the critics' action gradient
+without touching the critics).
+
+A network can be a *stacked ensemble* of E independent members: weights of shape
+(E, in, out), biases (E, 1, out), one batched matmul for all members. The twin
+critics are E = 2. Input (B, in) is shared by every member; (E, B, in) gives each
+member its own rows. Output is (E, B, out).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+Params = dict[str, np.ndarray]
+
+
+# ---------------------------------------------------------------------------
+# Initialisation
+
+
+def init_mlp(
+    rng: np.random.Generator,
+    sizes: tuple[int, ...] | list[int],
+    ensemble: int | None = None,
+    dtype=np.float32,
+) -> Params:
+    """Parameters of an MLP with layer sizes ``(in, hidden..., out)``.
+
+    Like PyTorch's default ``nn.Linear``: weights and biases uniform in
+    +-1/sqrt(fan_in). ``ensemble=E`` stacks E independent members.
+    """
+    if len(sizes) < 2 or any(int(s) < 1 for s in sizes):
+        raise ValueError(f"an MLP needs at least two positive layer sizes, got {tuple(sizes)}")
+    lead = () if ensemble is None else (int(ensemble),)
+    params: Params = {}
+    for i, (fan_in, fan_out) in enumerate(zip(sizes[:-1], sizes[1:])):
+        bound = 1.0 / np.sqrt(fan_in)
+        params[f"W{i}"] = rng.uniform(-bound, bound, size=lead + (fan_in, fan_out)).astype(dtype)
+        bias_shape = (fan_out,) if ensemble is None else lead + (1, fan_out)
+        params[f"b{i}"] = rng.uniform(-bound, bound, size=bias_shape).astype(dtype)
+    return params
+
+
+def num_layers(params: Params) -> int:
+    return sum(1 for k in params if k.startswith("W"))
+
+
+def layer_sizes(params: Params) -> tuple[int, ...]:
+    """``(in, hidden..., out)`` read back from the weight shapes."""
+    n = num_layers(params)
+    return (params["W0"].shape[-2],) + tuple(params[f"W{i}"].shape[-1] for i in range(n))
+
+
+# ---------------------------------------------------------------------------
+# One dense layer: forward and backward side by side
+
+
+def dense_forward(W: np.ndarray, b: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """y = x W + b. x: (B, in) or (E, B, in); W: (in, out) or (E, in, out)."""
+    y = np.matmul(x, W)
+    y += b
+    return y
+
+
+def dense_backward(
+    W: np.ndarray, x: np.ndarray, dy: np.ndarray, param_grads: bool = True
+) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    """Gradients of y = x W + b: returns (dx, dW, db).
+
+    dx has the shape of x: an input shared by the members of an ensemble gets the
+    sum of their contributions. ``param_grads=False`` skips dW and db (two of the
+    three matmuls) when only the input gradient is wanted.
+    """
+    dx = np.matmul(dy, np.swapaxes(W, -1, -2))
+    if dx.ndim > x.ndim:  # input broadcast over the ensemble
+        dx = dx.sum(axis=0)
+    if not param_grads:
+        return dx, None, None
+    dW = np.matmul(np.swapaxes(x, -1, -2), dy)
+    db = dy.sum(axis=-2, keepdims=W.ndim == 3)
+    return dx, dW, db
+
+
+def relu_backward(h: np.ndarray, dh: np.ndarray) -> np.ndarray:
+    """Gradient through h = relu(a), given the output h (in place on dh)."""
+    dh *= h > 0
+    return dh
+
+
+# ---------------------------------------------------------------------------
+# The MLP: ReLU hidden layers, linear output
+
+
+def forward(params: Params, x: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]]:
+    """y = MLP(x) and the cache for ``backward`` (the input of every layer)."""
+    n = num_layers(params)
+    cache = [x]
+    h = x
+    for i in range(n):
+        h = dense_forward(params[f"W{i}"], params[f"b{i}"], h)
+        if i < n - 1:
+            np.maximum(h, 0, out=h)
+            cache.append(h)
+    return h, cache
+
+
+def backward(
+    params: Params, cache: list[np.ndarray], dy: np.ndarray, param_grads: bool = True
+) -> tuple[np.ndarray, Params]:
+    """Backpropagate dL/dy: returns (dL/dx, {name: dL/dparam}).
+
+    With ``param_grads=False`` the dict is empty and only dx is computed.
+    """
+    grads: Params = {}
+    d = dy
+    for i in reversed(range(num_layers(params))):
+        d, dW, db = dense_backward(params[f"W{i}"], cache[i], d, param_grads)
+        if param_grads:
+            grads[f"W{i}"], grads[f"b{i}"] = dW, db
+        if i > 0:
+            d = relu_backward(cache[i], d)
+    return d, grads
+
+
+# ---------------------------------------------------------------------------
+# Optimisation
+
+
+class Adam:
+    """Adam (Kingma & Ba, 2015) with bias correction, updating a params dict in place.
+
+    The state is per-parameter first and second moments ``m``, ``v`` and the step
+    count ``t``; ``state_dict`` turns it into plain arrays for checkpoints.
+    """
+
+    def __init__(self, params: Params, lr: float = 3e-4, beta1: float = 0.9,
+                 beta2: float = 0.999, eps: float = 1e-8):
+        self.lr, self.beta1, self.beta2, self.eps = lr, beta1, beta2, eps
+        self.m = {k: np.zeros_like(p) for k, p in params.items()}
+        self.v = {k: np.zeros_like(p) for k, p in params.items()}
+        self.t = 0
+
+    def step(self, params: Params, grads: Params) -> None:
+        """One descent step on ``params`` along ``grads`` (gradients of a loss)."""
+        self.t += 1
+        b1, b2 = self.beta1, self.beta2
+        # Bias corrections folded into the step size and eps (Kingma & Ba, end of Sec. 2):
+        # the same update as lr * m_hat / (sqrt(v_hat) + eps), with fewer temporaries.
+        step_size = self.lr * np.sqrt(1.0 - b2**self.t) / (1.0 - b1**self.t)
+        eps_hat = self.eps * np.sqrt(1.0 - b2**self.t)
+        for k, g in grads.items():
+            m, v = self.m[k], self.v[k]
+            m *= b1
+            m += (1.0 - b1) * g
+            v *= b2
+            v += (1.0 - b2) * np.square(g)
+            params[k] -= step_size * m / (np.sqrt(v) + eps_hat)
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        out = {"t": np.array(self.t, dtype=np.int64)}
+        out.update(flatten("m", self.m))
+        out.update(flatten("v", self.v))
+        return out
+
+    def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
+        for name, target in (("m", self.m), ("v", self.v)):
+            loaded = unflatten(name, state)
+            if loaded.keys() != target.keys():
+                raise ValueError(f"optimizer state '{name}' has keys {sorted(loaded)}, expected {sorted(target)}")
+            for k, arr in loaded.items():
+                if arr.shape != target[k].shape:
+                    raise ValueError(f"optimizer state '{name}/{k}' has shape {arr.shape}, expected {target[k].shape}")
+                target[k][...] = arr
+        self.t = int(state["t"])
+
+
+def polyak_update(target: Params, online: Params, tau: float) -> None:
+    """target <- tau * online + (1 - tau) * target, in place."""
+    for k, p in online.items():
+        t = target[k]
+        t *= 1.0 - tau
+        t += tau * p
+
+
+# ---------------------------------------------------------------------------
+# Flat dicts of plain arrays (the checkpoint format builds on these)
+
+
+def flatten(prefix: str, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """{name: array} -> {"prefix/name": array}."""
+    return {f"{prefix}/{k}": v for k, v in arrays.items()}
+
+
+def unflatten(prefix: str, flat: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Inverse of ``flatten``: the entries under ``prefix/``, as copies."""
+    head = prefix + "/"
+    return {k[len(head):]: np.array(v) for k, v in flat.items() if k.startswith(head)}
