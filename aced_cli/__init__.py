@@ -1,3 +1,26 @@
-"""aced: ACED, the actor-critic with generalized energy distance, in pure NumPy."""
+"""aced: ACED, the actor-critic with generalized energy distance (NeurIPS 2020), in pure NumPy.
+
+    import aced_cli
+    result = aced_cli.train(env="Pendulum-v1", steps=12_000, learning_starts=1_000)
+    policy = aced_cli.load_policy(result.run_dir / "best.npz")
+    action = policy(obs)
+"""
 
 __version__ = "0.1.0"
+
+
+def train(*args, **kwargs):
+    """Run a training from Python; see ``aced_cli.train.train``."""
+    from .train import train as _train
+
+    return _train(*args, **kwargs)
+
+
+def load_policy(*args, **kwargs):
+    """The policy of a checkpoint as a callable obs -> action; see ``aced_cli.checkpoint.load_policy``."""
+    from .checkpoint import load_policy as _load_policy
+
+    return _load_policy(*args, **kwargs)
+
+
+__all__ = ["train", "load_policy", "__version__"]

@@ -383,23 +383,27 @@ def energy_distance2(x, wx, y, wy, phi: str | Phi, per_dim: bool = False) -> flo
 # The automatic-alpha target
 
 
-def target_value(phi: str | Phi, n: int, std: float = 0.09) -> float:
+def target_value(phi: str | Phi, n: int, std: float = 0.09, reg: str = "ged") -> float:
     """T = F of the law of tanh(std Z), Z ~ N(0, I_n) (the authors' heuristic, DESIGN Sec. 2).
 
     Deterministic quadrature (no sampling); the per-dimension value times n.
+    ``reg`` names the regularizer whose value is taken: ``ged`` (F = -d~^2(q, u)),
+    ``internal`` (the pair term alone) or ``gmd`` (sum_d E|a_d - a'_d|; phi unused).
     """
     if not std > 0:
         raise ValueError(f"the target std must be > 0, got {std}")
-    return n * _target_value_1d(get_phi(phi), float(std))
+    if reg not in ("ged", "internal", "gmd"):
+        raise ValueError(f"target_value knows the regularizers ged, internal and gmd, not '{reg}'")
+    return n * _target_value_1d(get_phi(phi), float(std), reg)
 
 
 @lru_cache(maxsize=None)
-def _target_value_1d(phi: Phi, std: float) -> float:
-    """F(law of tanh(std Z)) in one dimension: E phi((a - a')^2) - 2 E m(a) + C.
+def _target_value_1d(phi: Phi, std: float, reg: str = "ged") -> float:
+    """One dimension: E phi((a - a')^2 + eps) - 2 E m(a) + C for a, a' iid tanh(std Z).
 
     With u = (z - z')/sqrt2, v = (z + z')/sqrt2 (independent standard normals),
     a - a' = sinh(sqrt2 std u) / (cosh(std z) cosh(std z')). The pair expectation
-    is 2 int_0^inf N(u) E_v phi(D^2) du; the substitution u = 10 t^4 smooths the
+    is 2 int_0^inf N(u) E_v k(D^2) du; the substitution u = 10 t^4 smooths the
     singularity of phi at D = 0 for Gauss-Legendre in t, Gauss-Hermite in v.
     """
     zs, wz = np.polynomial.hermite_e.hermegauss(120)
@@ -409,13 +413,14 @@ def _target_value_1d(phi: Phi, std: float) -> float:
     wt = 0.5 * wl
     u = 10.0 * t**4
     du_dt = 40.0 * t**3
-    v = zs
-    z1 = (v[None, :] + u[:, None]) / math.sqrt(2.0)
-    z2 = (v[None, :] - u[:, None]) / math.sqrt(2.0)
+    z1 = (zs[None, :] + u[:, None]) / math.sqrt(2.0)
+    z2 = (zs[None, :] - u[:, None]) / math.sqrt(2.0)
     d = np.sinh(math.sqrt(2.0) * std * u)[:, None] / (np.cosh(std * z1) * np.cosh(std * z2))
-    inner = phi(d * d + EPS) @ wz  # E_v, per node u; eps as in the estimator's pair term
+    kernel = np.abs(d) if reg == "gmd" else phi(d * d + EPS)  # eps as in the estimator's pair term
     normal_u = np.exp(-0.5 * u * u) / math.sqrt(2.0 * math.pi)
-    pair = 2.0 * float(np.sum(wt * du_dt * normal_u * inner))
+    pair = 2.0 * float(np.sum(wt * du_dt * normal_u * (kernel @ wz)))
+    if reg != "ged":
+        return pair
     a = np.clip(np.tanh(std * zs), -ACTION_CLIP, ACTION_CLIP)
     uniform = float(phi.uniform_mean(a) @ wz)
     return pair - 2.0 * uniform + phi.uniform_pair_mean()

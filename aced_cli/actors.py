@@ -1,0 +1,299 @@
+"""The four policy architectures of the paper (DESIGN Sec. 3), reparameterized and tanh-squashed.
+
+Every actor has the same four calls, with parameters passed in and nothing stored:
+
+    params = actor.init(rng)
+    actions, cache = actor.sample(params, obs, n_samples, rng)   # obs (B, m) -> (N, B, n) in (-1, 1)
+    grads = actor.backward(params, cache, d_actions)             # d(loss)/d(actions) -> d(loss)/d(params)
+    actions = actor.mode(params, obs)                            # deterministic, (B, n)
+
+``dm`` Dirac mixture (the default), ``sg`` squashed Gaussian (also the SAC actor:
+``log_prob(cache)`` and a ``d_logp`` argument to ``backward``), ``nn`` noisy network,
+``gm`` generator.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import nn
+
+LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0  # SAC's clip of the Gaussian's log std (Haarnoja et al., 2018)
+DM_ATOMS = 32  # atoms per action dimension of the Dirac mixture (DESIGN Sec. 2)
+NOISY_SIGMA0 = 0.5  # factorized noisy-net init sigma0 / sqrt(fan_in) (Fortunato et al., 2018, Sec. 3.2)
+
+POLICIES = ("dm", "sg", "nn", "gm")
+
+
+def _squash(pre: np.ndarray) -> np.ndarray:
+    return np.tanh(pre)
+
+
+def _unsquash_grad(a: np.ndarray, d_a: np.ndarray) -> np.ndarray:
+    """d/d(pre) from d/d(a) for a = tanh(pre)."""
+    return d_a * (1.0 - a * a)
+
+
+def _repeat_rows(obs: np.ndarray, n_samples: int) -> np.ndarray:
+    """(B, m) -> (N * B, m), sample-major, for architectures that need one row per sample."""
+    return np.broadcast_to(obs, (n_samples,) + obs.shape).reshape(n_samples * obs.shape[0], obs.shape[1])
+
+
+@dataclass(frozen=True)
+class Actor:
+    obs_dim: int
+    act_dim: int
+    hidden: tuple[int, ...] = (256, 256)
+    dtype: type = np.float32
+
+    kind = "?"
+
+    def _obs(self, obs) -> np.ndarray:
+        obs = np.asarray(obs, dtype=self.dtype)
+        if obs.ndim != 2 or obs.shape[1] != self.obs_dim:
+            raise ValueError(f"observations must have shape (B, {self.obs_dim}), got {obs.shape}")
+        return obs
+
+
+# ---------------------------------------------------------------------------
+# DM: Dirac mixture
+
+
+@dataclass(frozen=True)
+class DiracMixtureActor(Actor):
+    """K atoms per action dimension; a sample picks one atom per dimension uniformly
+    and independently, so the policy is a product of K-atom mixtures. One network
+    forward per state serves all N samples."""
+
+    atoms: int = DM_ATOMS
+    kind = "dm"
+
+    def init(self, rng):
+        return nn.init_mlp(rng, (self.obs_dim, *self.hidden, self.act_dim * self.atoms), dtype=self.dtype)
+
+    def _atoms(self, params, obs):
+        out, net_cache = nn.forward(params, self._obs(obs))
+        return out.reshape(obs.shape[0], self.act_dim, self.atoms), net_cache
+
+    def sample(self, params, obs, n_samples, rng):
+        atoms, net_cache = self._atoms(params, obs)
+        batch = atoms.shape[0]
+        pick = rng.integers(self.atoms, size=(n_samples, batch, self.act_dim))
+        # flat index of the picked atom of (state b, dimension d): (b * n + d) * K + k
+        flat_index = (np.arange(batch * self.act_dim).reshape(batch, self.act_dim) * self.atoms) + pick
+        a = _squash(atoms.reshape(-1)[flat_index])
+        return a, (net_cache, flat_index, a, atoms.size)
+
+    def backward(self, params, cache, d_actions):
+        net_cache, flat_index, a, n_atoms = cache
+        d_pre = _unsquash_grad(a, d_actions)
+        # each picked atom receives the gradients of every sample that picked it
+        d_atoms = np.bincount(flat_index.ravel(), weights=d_pre.ravel(), minlength=n_atoms)
+        d_out = d_atoms.astype(self.dtype).reshape(flat_index.shape[1], -1)
+        return nn.backward(params, net_cache, d_out)[1]
+
+    def mode(self, params, obs):
+        atoms, _ = self._atoms(params, obs)
+        return _squash(atoms.mean(axis=-1))
+
+
+# ---------------------------------------------------------------------------
+# SG: squashed Gaussian
+
+
+@dataclass(frozen=True)
+class SquashedGaussianActor(Actor):
+    """a = tanh(mu + std * eps), eps ~ N(0, I); the SAC actor."""
+
+    kind = "sg"
+
+    def init(self, rng):
+        return nn.init_mlp(rng, (self.obs_dim, *self.hidden, 2 * self.act_dim), dtype=self.dtype)
+
+    def _heads(self, params, obs):
+        out, net_cache = nn.forward(params, self._obs(obs))
+        mu, raw_log_std = out[:, : self.act_dim], out[:, self.act_dim:]
+        log_std = np.clip(raw_log_std, LOG_STD_MIN, LOG_STD_MAX)
+        return mu, log_std, raw_log_std, net_cache
+
+    def sample(self, params, obs, n_samples, rng):
+        mu, log_std, raw_log_std, net_cache = self._heads(params, obs)
+        std = np.exp(log_std)
+        eps = rng.standard_normal((n_samples,) + mu.shape).astype(self.dtype)
+        pre = mu + std * eps
+        a = _squash(pre)
+        return a, {"net": net_cache, "eps": eps, "pre": pre, "a": a, "log_std": log_std,
+                   "std": std, "in_range": (raw_log_std >= LOG_STD_MIN) & (raw_log_std <= LOG_STD_MAX)}
+
+    @staticmethod
+    def log_prob(cache) -> np.ndarray:
+        """log pi(a|s) of each sample, (N, B), with the tanh Jacobian correction.
+
+        log(1 - tanh(x)^2) = 2 (log 2 - x - softplus(-2x)) is the stable form
+        (as in the SAC implementations of Stable-Baselines3 and CleanRL).
+        """
+        eps, pre, log_std = cache["eps"], cache["pre"], cache["log_std"]
+        gauss = -0.5 * eps * eps - log_std - 0.5 * np.log(2.0 * np.pi)
+        log_det = 2.0 * (np.log(2.0) - pre - np.logaddexp(0.0, -2.0 * pre))
+        return (gauss - log_det).sum(axis=-1)
+
+    def backward(self, params, cache, d_actions, d_logp=None):
+        """Gradients from d(loss)/d(actions) (N, B, n) and optionally d(loss)/d(log pi) (N, B)."""
+        d_pre = _unsquash_grad(cache["a"], d_actions)
+        d_log_std_direct = 0.0
+        if d_logp is not None:
+            # log pi = sum_d [-eps^2/2 - log_std - log(1 - tanh(pre)^2)] with eps held fixed:
+            # d/d(pre) of -log(1 - tanh^2) is 2 tanh(pre), d/d(log_std) of the Gaussian is -1.
+            d_pre = d_pre + d_logp[..., None] * (2.0 * cache["a"])
+            d_log_std_direct = -d_logp.sum(axis=0)[:, None]
+        d_mu = d_pre.sum(axis=0)
+        d_log_std = (d_pre * cache["eps"]).sum(axis=0) * cache["std"] + d_log_std_direct
+        d_log_std = d_log_std * cache["in_range"]  # the clip passes no gradient outside its range
+        d_out = np.concatenate([d_mu, d_log_std], axis=1).astype(self.dtype)
+        return nn.backward(params, cache["net"], d_out)[1]
+
+    def mode(self, params, obs):
+        mu, _, _, _ = self._heads(params, obs)
+        return _squash(mu)
+
+
+# ---------------------------------------------------------------------------
+# NN: noisy network (factorized Gaussian weight noise, fresh per sample)
+
+
+def _noise_scale(e: np.ndarray) -> np.ndarray:
+    """f(e) = sign(e) sqrt(|e|) of factorized noisy nets."""
+    return np.sign(e) * np.sqrt(np.abs(e))
+
+
+def noisy_dense_forward(layer: dict, x: np.ndarray, f_in: np.ndarray | None, f_out: np.ndarray | None):
+    """y = x mu_W + mu_b + ((x * f_in) sigma_W + sigma_b) * f_out, one noise row per input row.
+
+    This is x W_r + b_r with W_r = mu_W + sigma_W * outer(f_in_r, f_out_r), computed
+    with two matmuls instead of a weight matrix per row. f_in=None gives the mean net.
+    """
+    y = x @ layer["mu_W"] + layer["mu_b"]
+    if f_in is not None:
+        y += ((x * f_in) @ layer["sigma_W"] + layer["sigma_b"]) * f_out
+    return y
+
+
+def noisy_dense_backward(layer: dict, x: np.ndarray, f_in: np.ndarray, f_out: np.ndarray, dy: np.ndarray):
+    """(dx, grads) of ``noisy_dense_forward``."""
+    g = dy * f_out
+    grads = {"mu_W": x.T @ dy, "mu_b": dy.sum(axis=0), "sigma_W": (x * f_in).T @ g, "sigma_b": g.sum(axis=0)}
+    dx = dy @ layer["mu_W"].T + (g @ layer["sigma_W"].T) * f_in
+    return dx, grads
+
+
+@dataclass(frozen=True)
+class NoisyNetActor(Actor):
+    """Every linear layer noisy (Fortunato et al., 2018), tanh output; N rows per state."""
+
+    kind = "nn"
+
+    def _sizes(self):
+        return (self.obs_dim, *self.hidden, self.act_dim)
+
+    def init(self, rng):
+        mean = nn.init_mlp(rng, self._sizes(), dtype=self.dtype)
+        params = {}
+        for i, fan_in in enumerate(self._sizes()[:-1]):
+            params[f"mu_W{i}"], params[f"mu_b{i}"] = mean[f"W{i}"], mean[f"b{i}"]
+            sigma = NOISY_SIGMA0 / np.sqrt(fan_in)
+            params[f"sigma_W{i}"] = np.full_like(mean[f"W{i}"], sigma)
+            params[f"sigma_b{i}"] = np.full_like(mean[f"b{i}"], sigma)
+        return params
+
+    @staticmethod
+    def _layer(params, i):
+        return {k: params[f"{k}{i}"] for k in ("mu_W", "mu_b", "sigma_W", "sigma_b")}
+
+    def _run(self, params, x, rng):
+        sizes = self._sizes()
+        layers_cache = []
+        h = x
+        for i in range(len(sizes) - 1):
+            f_in = f_out = None
+            if rng is not None:
+                f_in = _noise_scale(rng.standard_normal((h.shape[0], sizes[i]))).astype(self.dtype)
+                f_out = _noise_scale(rng.standard_normal((h.shape[0], sizes[i + 1]))).astype(self.dtype)
+            layers_cache.append((h, f_in, f_out))
+            h = noisy_dense_forward(self._layer(params, i), h, f_in, f_out)
+            if i < len(sizes) - 2:
+                np.maximum(h, 0, out=h)
+        return _squash(h), layers_cache
+
+    def sample(self, params, obs, n_samples, rng):
+        obs = self._obs(obs)
+        a, layers_cache = self._run(params, _repeat_rows(obs, n_samples), rng)
+        a = a.reshape(n_samples, obs.shape[0], self.act_dim)
+        return a, (layers_cache, a)
+
+    def backward(self, params, cache, d_actions):
+        layers_cache, a = cache
+        d = _unsquash_grad(a, d_actions).reshape(-1, self.act_dim).astype(self.dtype)
+        grads = {}
+        for i in reversed(range(len(layers_cache))):
+            x, f_in, f_out = layers_cache[i]
+            d, layer_grads = noisy_dense_backward(self._layer(params, i), x, f_in, f_out, d)
+            for k, g in layer_grads.items():
+                grads[f"{k}{i}"] = g
+            if i > 0:
+                nn.relu_backward(x, d)
+        return grads
+
+    def mode(self, params, obs):
+        return self._run(params, self._obs(obs), None)[0]
+
+
+# ---------------------------------------------------------------------------
+# GM: generator (implicit policy)
+
+
+@dataclass(frozen=True)
+class GeneratorActor(Actor):
+    """a = tanh(MLP([s, z])), z ~ N(0, I_noise_dim); N rows per state."""
+
+    noise_dim: int = 0  # 0: the action dimension
+
+    @property
+    def z_dim(self) -> int:
+        return self.noise_dim or self.act_dim
+
+    kind = "gm"
+
+    def init(self, rng):
+        return nn.init_mlp(rng, (self.obs_dim + self.z_dim, *self.hidden, self.act_dim), dtype=self.dtype)
+
+    def _run(self, params, obs, z):
+        out, net_cache = nn.forward(params, np.concatenate([obs, z], axis=1))
+        return _squash(out), net_cache
+
+    def sample(self, params, obs, n_samples, rng):
+        obs = self._obs(obs)
+        z = rng.standard_normal((n_samples * obs.shape[0], self.z_dim)).astype(self.dtype)
+        a, net_cache = self._run(params, _repeat_rows(obs, n_samples), z)
+        a = a.reshape(n_samples, obs.shape[0], self.act_dim)
+        return a, (net_cache, a)
+
+    def backward(self, params, cache, d_actions):
+        net_cache, a = cache
+        d_out = _unsquash_grad(a, d_actions).reshape(-1, self.act_dim).astype(self.dtype)
+        return nn.backward(params, net_cache, d_out)[1]
+
+    def mode(self, params, obs):
+        obs = self._obs(obs)
+        return self._run(params, obs, np.zeros((obs.shape[0], self.z_dim), dtype=self.dtype))[0]
+
+
+_ACTORS = {"dm": DiracMixtureActor, "sg": SquashedGaussianActor, "nn": NoisyNetActor, "gm": GeneratorActor}
+
+
+def make_actor(policy: str, obs_dim: int, act_dim: int, hidden=(256, 256), dtype=np.float32) -> Actor:
+    """The actor of architecture ``policy`` (one of dm, sg, nn, gm)."""
+    if policy not in _ACTORS:
+        raise ValueError(f"unknown policy '{policy}': choose one of {', '.join(POLICIES)}")
+    return _ACTORS[policy](obs_dim=int(obs_dim), act_dim=int(act_dim), hidden=tuple(int(h) for h in hidden), dtype=dtype)

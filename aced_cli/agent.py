@@ -1,0 +1,186 @@
+"""The ACED update (paper Algorithm 1, DESIGN Sec. 2) and, with ``reg="entropy"``, SAC.
+
+One ``Agent`` holds the actor, the twin critics (one stacked MLP, E = 2), their
+targets, log alpha and an Adam optimizer for each. ``Agent.update(batch, rng)``
+is one gradient step of everything, in the paper's order.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import ged, nn
+from .actors import make_actor
+from .buffer import Batch
+from .config import TrainConfig
+
+
+class Agent:
+    def __init__(self, config: TrainConfig, obs_dim: int, act_dim: int, rng: np.random.Generator,
+                 dtype=np.float32):
+        self.config = config
+        self.obs_dim, self.act_dim, self.dtype = int(obs_dim), int(act_dim), dtype
+        self.actor = make_actor(config.policy, obs_dim, act_dim, config.hidden, dtype)
+        self.actor_params = self.actor.init(rng)
+        # qf1 and qf2 are members 0 and 1 of one stacked network: one batched matmul per layer
+        self.qf_params = nn.init_mlp(rng, (obs_dim + act_dim, *config.hidden, 1), ensemble=2, dtype=dtype)
+        self.qf_target_params = {k: v.copy() for k, v in self.qf_params.items()}
+        self.log_alpha = {"log_alpha": np.zeros(1)}  # alpha = exp(log_alpha) starts at 1
+        self.actor_opt = nn.Adam(self.actor_params, lr=config.lr)
+        self.qf_opt = nn.Adam(self.qf_params, lr=config.lr)
+        self.alpha_opt = nn.Adam(self.log_alpha, lr=config.lr)
+        self.phi = ged.get_phi(config.phi) if config.reg in ("ged", "internal") else None
+        self.target = self._target_value()
+
+    # -- the regularizer ------------------------------------------------------
+
+    def _target_value(self) -> float | None:
+        """T of the automatic alpha: SAC's -n for the entropy, else F of tanh(target_std Z)."""
+        cfg = self.config
+        if cfg.reg == "none" or cfg.fixed_alpha is not None:
+            return None
+        if cfg.reg == "entropy":
+            return -float(self.act_dim)
+        return ged.target_value(self.phi or "power-0.5", self.act_dim, cfg.target_std, reg=cfg.reg)
+
+    @property
+    def alpha(self) -> float:
+        if self.config.reg == "none":
+            return 0.0
+        if self.config.fixed_alpha is not None:
+            return self.config.fixed_alpha
+        return float(np.exp(self.log_alpha["log_alpha"][0]))
+
+    def regularizer(self, actions: np.ndarray, cache) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+        """F^(s) per state (B,), and its gradients w.r.t. the actions (N, B, n) and w.r.t. log pi (N, B)."""
+        reg = self.config.reg
+        if reg == "ged":
+            values, d_actions = ged.regularizer_value_and_grad(actions, self.phi)
+        elif reg == "internal":
+            values, d_actions = ged.internal_energy_value_and_grad(actions, self.phi)
+        elif reg == "gmd":
+            values, d_actions = ged.gmd_value_and_grad(actions)
+        elif reg == "entropy":
+            # F^ = -(1/N) sum_i log pi(a^i|s): the entropy estimate of SAC
+            logp = self.actor.log_prob(cache)
+            return -logp.mean(axis=0), None, np.full(logp.shape, -1.0 / logp.shape[0])
+        else:
+            return np.zeros(actions.shape[1]), None, None
+        return values, d_actions, None
+
+    # -- critics -----------------------------------------------------------------
+
+    def _q(self, params, obs, actions):
+        """Both critics at (obs, actions): (2, R) and the cache. obs (R, m), actions (R, n)."""
+        q, cache = nn.forward(params, np.concatenate([obs, actions], axis=1).astype(self.dtype, copy=False))
+        return q[..., 0], cache
+
+    def _q_samples(self, params, obs, actions):
+        """min(Q1, Q2) at each of the N sampled actions per state: (N, B), plus what backward needs."""
+        n_samples, batch, _ = actions.shape
+        obs_rows = np.broadcast_to(obs, (n_samples,) + obs.shape).reshape(n_samples * batch, -1)
+        q, cache = self._q(params, obs_rows, actions.reshape(n_samples * batch, -1))
+        second_smaller = q[1] < q[0]
+        q_min = np.where(second_smaller, q[1], q[0]).reshape(n_samples, batch)
+        return q_min, (cache, second_smaller)
+
+    # -- the update -----------------------------------------------------------
+
+    def update(self, batch: Batch, rng: np.random.Generator) -> dict[str, float]:
+        """One update of the critics, the actor and alpha from a minibatch; returns its metrics."""
+        cfg = self.config
+        B, N = batch.obs.shape[0], cfg.n
+        alpha = self.alpha  # this step's alpha, taken before its own update (as in SB3's SAC)
+
+        # 1. N reparameterized actions per state at s, and the regularizer F^(s) with its gradient
+        a_pi, pi_cache = self.actor.sample(self.actor_params, batch.obs, N, rng)
+        f_s, df_da, df_dlogp = self.regularizer(a_pi, pi_cache)
+
+        # 2. alpha: minimize log_alpha * mean(F^(s) - T), pushing mean F^ towards the target T
+        alpha_loss = 0.0
+        if self.target is not None:
+            gap = float(np.mean(f_s) - self.target)
+            alpha_loss = float(self.log_alpha["log_alpha"][0]) * gap
+            self.alpha_opt.step(self.log_alpha, {"log_alpha": np.array([gap])})
+
+        # 3. critics: y = r + gamma (1 - terminated) (mean_i Qtarget_min(s', a'^i) + alpha F^(s')).
+        #    Only `terminated` stops the bootstrap: a time-limit truncation keeps it.
+        a_next, next_cache = self.actor.sample(self.actor_params, batch.next_obs, N, rng)
+        f_next = self.regularizer(a_next, next_cache)[0] if alpha else 0.0
+        q_next, _ = self._q_samples(self.qf_target_params, batch.next_obs, a_next)
+        v_next = q_next.mean(axis=0) + alpha * f_next
+        y = (batch.rewards + cfg.gamma * (1.0 - batch.terminated) * v_next).astype(self.dtype)
+        q, q_cache = self._q(self.qf_params, batch.obs, batch.actions)
+        td = q - y  # (2, B)
+        q_loss = float(0.5 * np.mean(td * td, axis=1).sum())  # sum over qf1, qf2 of 1/2 MSE
+        _, q_grads = nn.backward(self.qf_params, q_cache, (td / B)[..., None])
+        self.qf_opt.step(self.qf_params, q_grads)
+
+        # 4. Polyak averaging of the target critics, every step
+        nn.polyak_update(self.qf_target_params, self.qf_params, cfg.tau)
+
+        # 5. actor: maximize mean_i Q_min(s, a^i) + alpha F^(s) through the critics' action gradient
+        #    and the reparameterization (the step-1 samples and caches; the actor has not moved)
+        q_pi, (qc, second_smaller) = self._q_samples(self.qf_params, batch.obs, a_pi)
+        d_qmin = np.full(second_smaller.shape, -1.0 / (B * N), dtype=self.dtype)
+        d_q = np.stack([np.where(second_smaller, 0, d_qmin), np.where(second_smaller, d_qmin, 0)])
+        d_rows, _ = nn.backward(self.qf_params, qc, d_q[..., None], param_grads=False)
+        d_actions = d_rows[:, self.obs_dim:].reshape(a_pi.shape)
+        if df_da is not None and alpha:
+            d_actions = d_actions - (alpha / B) * df_da
+        d_logp = (-(alpha / B) * df_dlogp) if df_dlogp is not None else None
+        if d_logp is not None:
+            actor_grads = self.actor.backward(self.actor_params, pi_cache, d_actions, d_logp)
+        else:
+            actor_grads = self.actor.backward(self.actor_params, pi_cache, d_actions)
+        self.actor_opt.step(self.actor_params, actor_grads)
+        actor_loss = -float(np.mean(q_pi.mean(axis=0) + alpha * f_s))
+
+        return {"q_loss": q_loss, "actor_loss": actor_loss, "alpha": alpha, "alpha_loss": alpha_loss,
+                "regularizer": float(np.mean(f_s)), "q_mean": float(q.mean())}
+
+    # -- acting ---------------------------------------------------------------
+
+    def act(self, obs: np.ndarray, rng: np.random.Generator | None = None, deterministic: bool = False) -> np.ndarray:
+        """Actions in [-1, 1] for observations (B, m) (or one (m,)); sampled unless deterministic."""
+        obs = np.asarray(obs, dtype=self.dtype)
+        single = obs.ndim == 1
+        obs2 = obs[None] if single else obs
+        if deterministic:
+            a = self.actor.mode(self.actor_params, obs2)
+        else:
+            a = self.actor.sample(self.actor_params, obs2, 1, rng)[0][0]
+        return a[0] if single else a
+
+    # -- state as plain arrays ------------------------------------------------
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        out = {}
+        out.update(nn.flatten("actor", self.actor_params))
+        out.update(nn.flatten("qf", self.qf_params))
+        out.update(nn.flatten("qf_target", self.qf_target_params))
+        out["log_alpha"] = self.log_alpha["log_alpha"].copy()
+        for name in ("actor_opt", "qf_opt", "alpha_opt"):
+            out.update(nn.flatten(name, getattr(self, name).state_dict()))
+        return out
+
+    def load_state_dict(self, state: dict[str, np.ndarray], weights_only: bool = False) -> None:
+        for prefix, params in (("actor", self.actor_params), ("qf", self.qf_params),
+                               ("qf_target", self.qf_target_params)):
+            if weights_only and prefix != "actor":
+                continue
+            _copy_into(prefix, params, nn.unflatten(prefix, state))
+        if weights_only:
+            return
+        self.log_alpha["log_alpha"][...] = state["log_alpha"]
+        for name in ("actor_opt", "qf_opt", "alpha_opt"):
+            getattr(self, name).load_state_dict(nn.unflatten(name, state))
+
+
+def _copy_into(prefix: str, params: dict, loaded: dict) -> None:
+    if loaded.keys() != params.keys():
+        raise ValueError(f"'{prefix}' holds arrays {sorted(loaded)}, expected {sorted(params)}")
+    for k, arr in loaded.items():
+        if arr.shape != params[k].shape:
+            raise ValueError(f"'{prefix}/{k}' has shape {arr.shape}, expected {params[k].shape}")
+        params[k][...] = arr

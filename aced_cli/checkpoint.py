@@ -1,0 +1,161 @@
+"""Checkpoints: one .npz of plain arrays plus one JSON metadata string. Never a pickle.
+
+Writes are atomic (a temp file in the same folder, then ``os.replace``), so a crash
+never leaves a broken checkpoint. Loading uses ``numpy.load(allow_pickle=False)``
+and refuses anything that is not exactly what this module wrote.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+FORMAT = "aced-checkpoint"
+FORMAT_VERSION = 1
+META_KEY = "__meta__"
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that cannot be used, with one sentence saying why."""
+
+
+def save_npz(path: str | Path, arrays: dict[str, np.ndarray], meta: dict) -> Path:
+    """Write ``arrays`` and ``meta`` (JSON) to ``path`` atomically."""
+    path = Path(path)
+    for name, arr in arrays.items():
+        if np.asarray(arr).dtype == object:
+            raise TypeError(f"refusing to save object array '{name}' (checkpoints hold plain arrays only)")
+    payload = dict(arrays)
+    payload[META_KEY] = np.array(json.dumps(meta))
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        with open(tmp, "wb") as f:
+            np.savez(f, **payload)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+def load_npz(path: str | Path, kind: str = FORMAT) -> tuple[dict[str, np.ndarray], dict]:
+    """Arrays and metadata of a file written by ``save_npz``; CheckpointError otherwise."""
+    path = Path(path)
+    if not path.exists():
+        raise CheckpointError(f"no such file: {path}")
+    if path.is_dir():
+        raise CheckpointError(f"{path} is a folder, not a checkpoint file")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {name: data[name] for name in data.files}
+    except ValueError as exc:
+        if "allow_pickle" in str(exc) or "Object arrays" in str(exc):
+            raise CheckpointError(f"{path} holds an object array (pickled data); refusing to load it") from None
+        raise CheckpointError(f"{path} is not a readable .npz checkpoint ({exc})") from None
+    except (OSError, zipfile.BadZipFile, EOFError, KeyError) as exc:
+        raise CheckpointError(f"{path} is not a readable .npz checkpoint (truncated or another format: {exc})") from None
+    if META_KEY not in arrays:
+        raise CheckpointError(f"{path} is an .npz file but not an aced checkpoint (no metadata)")
+    try:
+        meta = json.loads(str(arrays.pop(META_KEY)))
+    except json.JSONDecodeError:
+        raise CheckpointError(f"{path} has unreadable metadata") from None
+    if not isinstance(meta, dict) or meta.get("format") != kind:
+        raise CheckpointError(f"{path} is not an {kind} file")
+    if meta.get("format_version") != FORMAT_VERSION:
+        raise CheckpointError(f"{path} has format version {meta.get('format_version')}; "
+                              f"this aced reads version {FORMAT_VERSION}")
+    return arrays, meta
+
+
+# ---------------------------------------------------------------------------
+# Checkpoints of a training run, and the policy in them
+
+
+def library_versions() -> dict[str, str]:
+    import platform
+    from importlib import metadata
+
+    from . import __version__
+
+    versions = {"aced-cli": __version__, "python": platform.python_version()}
+    for dist in ("numpy", "gymnasium", "mujoco"):
+        try:
+            versions[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            versions[dist] = "not installed"
+    return versions
+
+
+def checkpoint_meta(config, spaces: dict, step: int, **extra) -> dict:
+    return {"format": FORMAT, "format_version": FORMAT_VERSION, "config": config.to_dict(),
+            "spaces": spaces, "step": int(step), "versions": library_versions(), **extra}
+
+
+def load_agent_checkpoint(path: str | Path, weights_only: bool = False):
+    """(agent, meta) rebuilt from a checkpoint, every array shape checked against its config."""
+    import numpy as np
+
+    from .agent import Agent
+    from .config import TrainConfig
+
+    arrays, meta = load_npz(path)
+    try:
+        config = TrainConfig.from_dict(meta["config"])
+        spaces = meta["spaces"]
+        agent = Agent(config, spaces["obs_dim"], spaces["act_dim"], np.random.default_rng(0))
+        agent.load_state_dict(arrays, weights_only=weights_only)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise CheckpointError(f"{path} does not match its own metadata: {exc}") from None
+    return agent, meta
+
+
+class Policy:
+    """A trained actor as a callable: observation(s) -> action(s) in the env's units.
+
+    One observation (m,) gives one action (n,); a batch (B, m) gives (B, n).
+    Deterministic by default (the actor's mode); ``deterministic=False`` samples,
+    with its own Generator seeded by ``seed``.
+    """
+
+    def __init__(self, actor, params, spaces: dict, meta: dict, deterministic: bool = True, seed: int = 0):
+        import numpy as np
+
+        from .envs import ActionScaler
+
+        self.actor, self.params, self.spaces, self.meta = actor, params, spaces, meta
+        self.scaler = ActionScaler(spaces["act_low"], spaces["act_high"])
+        self.deterministic = deterministic
+        self.rng = np.random.default_rng(seed)
+
+    @property
+    def env_id(self) -> str:
+        return self.meta["config"]["env"]
+
+    def __call__(self, obs):
+        import numpy as np
+
+        obs = np.asarray(obs, dtype=np.float32)
+        single = obs.ndim == 1
+        batch = obs[None] if single else obs
+        if batch.ndim != 2 or batch.shape[1] != self.spaces["obs_dim"]:
+            raise ValueError(f"this policy takes observations of shape ({self.spaces['obs_dim']},) "
+                             f"or (B, {self.spaces['obs_dim']}), got {obs.shape}")
+        if self.deterministic:
+            a = self.actor.mode(self.params, batch)
+        else:
+            a = self.actor.sample(self.params, batch, 1, self.rng)[0][0]
+        a_env = self.scaler.to_env(a)
+        return a_env[0] if single else a_env
+
+
+def load_policy(path: str | Path, deterministic: bool = True, seed: int = 0) -> Policy:
+    """The policy of a checkpoint (``checkpoint.npz`` or ``best.npz`` of a run)."""
+    agent, meta = load_agent_checkpoint(path, weights_only=True)
+    return Policy(agent.actor, agent.actor_params, meta["spaces"], meta, deterministic, seed)

@@ -1,0 +1,61 @@
+"""Every setting of a training run in one frozen dataclass; the defaults are the paper's (DESIGN Sec. 2)."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+REGULARIZERS = ("ged", "internal", "gmd", "entropy", "none")
+
+
+def _f(default, help: str):
+    return field(default=default, metadata={"help": help})
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    env: str = _f("Hopper-v4", "Gymnasium environment id (module:EnvId for your own registered envs)")
+    policy: str = _f("dm", "policy architecture: dm (Dirac mixture), sg (squashed Gaussian), nn (noisy net), gm (generator)")
+    reg: str = _f("ged", "regularizer: ged, internal (pair term only), gmd (Gini mean difference), entropy (SAC), none")
+    phi: str = _f("power-0.25", "GED kernel phi: power-K (0<K<1), log, log1p-K, frac-K, exp-K (K>0)")
+    n: int = _f(2, "actions sampled per state for the regularizer and the Q averages (N >= 2)")
+    alpha: str = _f("auto", "regularization weight: 'auto' (tuned towards the target) or a number >= 0")
+    target_std: float = _f(0.09, "automatic alpha: target F is that of tanh(std * Z), Z ~ N(0, I)")
+    steps: int = _f(200_000, "total environment steps")
+    seed: int = _f(0, "seed of the one random generator the run threads through everything")
+    learning_starts: int = _f(10_000, "uniform random actions (and no updates) before this step")
+    batch_size: int = _f(256, "minibatch size of each update")
+    hidden: tuple[int, ...] = _f((256, 256), "hidden layer widths of the actor and of each critic")
+    lr: float = _f(3e-4, "Adam learning rate of the actor, the critics and log alpha")
+    buffer_size: int = _f(1_000_000, "replay buffer capacity (transitions)")
+    gamma: float = _f(0.99, "discount factor")
+    tau: float = _f(0.005, "Polyak averaging rate of the target critics")
+    eval_every: int = _f(5_000, "evaluate every this many steps (0: never)")
+    eval_episodes: int = _f(10, "episodes per evaluation (deterministic policy)")
+    threads: int = _f(0, "BLAS threads (0: leave the library's default)")
+
+    @property
+    def fixed_alpha(self) -> float | None:
+        """The fixed alpha, or None when it is tuned automatically."""
+        return None if self.alpha == "auto" else float(self.alpha)
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["hidden"] = list(self.hidden)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "TrainConfig":
+        known = {f.name for f in dataclasses.fields(cls)}
+        d = {k: v for k, v in d.items() if k in known}
+        if "hidden" in d:
+            d["hidden"] = tuple(int(h) for h in d["hidden"])
+        return cls(**d)
+
+
+def help_of(name: str) -> str:
+    """The one-line description of a setting."""
+    return next(f.metadata["help"] for f in dataclasses.fields(TrainConfig) if f.name == name)
+
+
+DEFAULTS = TrainConfig()

@@ -1,0 +1,75 @@
+"""Gymnasium environments: making them (``module:EnvId`` too), checking spaces, and the
+one affine map between the agent's [-1, 1] actions and the env's bounds."""
+
+from __future__ import annotations
+
+import importlib
+import warnings
+
+import numpy as np
+
+
+class EnvError(ValueError):
+    """An environment that cannot be used, with a sentence saying why."""
+
+
+def make_env(env_id: str, render_mode: str | None = None):
+    """gymnasium.make, with ``module:EnvId`` importing the module that registers EnvId."""
+    import gymnasium as gym
+
+    if ":" in env_id:
+        module, _, name = env_id.partition(":")
+        try:
+            importlib.import_module(module)
+        except ImportError as exc:
+            raise EnvError(f"cannot import module '{module}' for environment '{env_id}': {exc}") from None
+    else:
+        name = env_id
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)  # v4 MuJoCo ids are the paper's
+            env = gym.make(name, render_mode=render_mode)
+    except gym.error.Error as exc:
+        raise EnvError(f"cannot make environment '{env_id}': {exc}") from None
+    except ImportError as exc:
+        raise EnvError(f"environment '{env_id}' needs a package that is not installed: {exc}") from None
+    check_spaces(env, env_id)
+    return env
+
+
+def check_spaces(env, env_id: str) -> None:
+    from gymnasium import spaces
+
+    if not isinstance(env.action_space, spaces.Box):
+        raise EnvError(f"environment '{env_id}' has a {type(env.action_space).__name__} action space; "
+                       "ACED needs continuous (Box) actions")
+    if not (np.all(np.isfinite(env.action_space.low)) and np.all(np.isfinite(env.action_space.high))):
+        raise EnvError(f"environment '{env_id}' has unbounded actions; ACED needs finite Box bounds")
+    if not isinstance(env.observation_space, spaces.Box) or len(env.observation_space.shape) != 1:
+        raise EnvError(f"environment '{env_id}' has observation space {env.observation_space}; "
+                       "ACED needs a flat Box of observations")
+
+
+def space_signature(env) -> dict:
+    """What a checkpoint must agree on with an env: dimensions and action bounds."""
+    return {
+        "obs_dim": int(env.observation_space.shape[0]),
+        "act_dim": int(env.action_space.shape[0]),
+        "act_low": [float(x) for x in env.action_space.low],
+        "act_high": [float(x) for x in env.action_space.high],
+    }
+
+
+class ActionScaler:
+    """a_env = low + (a + 1) (high - low) / 2 for a in [-1, 1]^n, and its inverse."""
+
+    def __init__(self, low, high):
+        self.low = np.asarray(low, dtype=np.float64)
+        self.high = np.asarray(high, dtype=np.float64)
+        self.half_range = 0.5 * (self.high - self.low)
+
+    def to_env(self, a: np.ndarray) -> np.ndarray:
+        return self.low + (np.asarray(a, dtype=np.float64) + 1.0) * self.half_range
+
+    def from_env(self, a_env: np.ndarray) -> np.ndarray:
+        return (np.asarray(a_env, dtype=np.float64) - self.low) / self.half_range - 1.0
