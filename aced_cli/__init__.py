@@ -10,8 +10,8 @@ __version__ = "0.1.0"
 
 
 def train(*args, **kwargs):
-    """Run a training from Python; see ``aced_cli.train.train``."""
-    from .train import train as _train
+    """Run a training from Python; see ``aced_cli.trainer.train``."""
+    from .trainer import train as _train
 
     return _train(*args, **kwargs)
 

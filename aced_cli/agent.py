@@ -18,6 +18,8 @@ from .config import TrainConfig
 class Agent:
     def __init__(self, config: TrainConfig, obs_dim: int, act_dim: int, rng: np.random.Generator,
                  dtype=np.float32):
+        if config.reg == "entropy" and config.policy != "sg":
+            raise ValueError("the entropy regularizer (SAC) needs a density: use it with the sg policy")
         self.config = config
         self.obs_dim, self.act_dim, self.dtype = int(obs_dim), int(act_dim), dtype
         self.actor = make_actor(config.policy, obs_dim, act_dim, config.hidden, dtype)
@@ -88,12 +90,10 @@ class Agent:
 
     def update(self, batch: Batch, rng: np.random.Generator) -> dict[str, float]:
         """One update of the critics, the actor and alpha from a minibatch; returns its metrics."""
-        cfg = self.config
-        B, N = batch.obs.shape[0], cfg.n
         alpha = self.alpha  # this step's alpha, taken before its own update (as in SB3's SAC)
 
         # 1. N reparameterized actions per state at s, and the regularizer F^(s) with its gradient
-        a_pi, pi_cache = self.actor.sample(self.actor_params, batch.obs, N, rng)
+        a_pi, pi_cache = self.actor.sample(self.actor_params, batch.obs, self.config.n, rng)
         f_s, df_da, df_dlogp = self.regularizer(a_pi, pi_cache)
 
         # 2. alpha: minimize log_alpha * mean(F^(s) - T), pushing mean F^ towards the target T
@@ -103,41 +103,63 @@ class Agent:
             alpha_loss = float(self.log_alpha["log_alpha"][0]) * gap
             self.alpha_opt.step(self.log_alpha, {"log_alpha": np.array([gap])})
 
-        # 3. critics: y = r + gamma (1 - terminated) (mean_i Qtarget_min(s', a'^i) + alpha F^(s')).
-        #    Only `terminated` stops the bootstrap: a time-limit truncation keeps it.
-        a_next, next_cache = self.actor.sample(self.actor_params, batch.next_obs, N, rng)
-        f_next = self.regularizer(a_next, next_cache)[0] if alpha else 0.0
-        q_next, _ = self._q_samples(self.qf_target_params, batch.next_obs, a_next)
-        v_next = q_next.mean(axis=0) + alpha * f_next
-        y = (batch.rewards + cfg.gamma * (1.0 - batch.terminated) * v_next).astype(self.dtype)
-        q, q_cache = self._q(self.qf_params, batch.obs, batch.actions)
-        td = q - y  # (2, B)
-        q_loss = float(0.5 * np.mean(td * td, axis=1).sum())  # sum over qf1, qf2 of 1/2 MSE
-        _, q_grads = nn.backward(self.qf_params, q_cache, (td / B)[..., None])
+        # 3. critics: one step on the regularized Bellman residual (paper eq. 8)
+        y = self.critic_target(batch, alpha, rng)
+        q_loss, q_grads, q = self.critic_loss_and_grads(batch, y)
         self.qf_opt.step(self.qf_params, q_grads)
 
         # 4. Polyak averaging of the target critics, every step
-        nn.polyak_update(self.qf_target_params, self.qf_params, cfg.tau)
+        nn.polyak_update(self.qf_target_params, self.qf_params, self.config.tau)
 
-        # 5. actor: maximize mean_i Q_min(s, a^i) + alpha F^(s) through the critics' action gradient
-        #    and the reparameterization (the step-1 samples and caches; the actor has not moved)
-        q_pi, (qc, second_smaller) = self._q_samples(self.qf_params, batch.obs, a_pi)
-        d_qmin = np.full(second_smaller.shape, -1.0 / (B * N), dtype=self.dtype)
-        d_q = np.stack([np.where(second_smaller, 0, d_qmin), np.where(second_smaller, d_qmin, 0)])
-        d_rows, _ = nn.backward(self.qf_params, qc, d_q[..., None], param_grads=False)
-        d_actions = d_rows[:, self.obs_dim:].reshape(a_pi.shape)
-        if df_da is not None and alpha:
-            d_actions = d_actions - (alpha / B) * df_da
-        d_logp = (-(alpha / B) * df_dlogp) if df_dlogp is not None else None
-        if d_logp is not None:
-            actor_grads = self.actor.backward(self.actor_params, pi_cache, d_actions, d_logp)
-        else:
-            actor_grads = self.actor.backward(self.actor_params, pi_cache, d_actions)
+        # 5. actor: one step on the paper's eq. (9), with the step-1 samples and caches
+        #    (the actor has not moved since), through the updated critics
+        actor_loss, actor_grads = self.actor_loss_and_grads(batch.obs, a_pi, pi_cache, f_s, df_da, df_dlogp, alpha)
         self.actor_opt.step(self.actor_params, actor_grads)
-        actor_loss = -float(np.mean(q_pi.mean(axis=0) + alpha * f_s))
 
         return {"q_loss": q_loss, "actor_loss": actor_loss, "alpha": alpha, "alpha_loss": alpha_loss,
                 "regularizer": float(np.mean(f_s)), "q_mean": float(q.mean())}
+
+    def critic_target(self, batch: Batch, alpha: float, rng: np.random.Generator) -> np.ndarray:
+        """y = r + gamma (1 - terminated) (mean_i Qtarget_min(s', a'^i) + alpha F^(s')), (B,).
+
+        The a'^i are N fresh actor samples at s'. Only ``terminated`` stops the
+        bootstrap: at a time-limit truncation s' is the true last observation.
+        """
+        a_next, next_cache = self.actor.sample(self.actor_params, batch.next_obs, self.config.n, rng)
+        f_next = self.regularizer(a_next, next_cache)[0] if alpha else 0.0
+        q_next, _ = self._q_samples(self.qf_target_params, batch.next_obs, a_next)
+        v_next = q_next.mean(axis=0) + alpha * f_next
+        return (batch.rewards + self.config.gamma * (1.0 - batch.terminated) * v_next).astype(self.dtype)
+
+    def critic_loss_and_grads(self, batch: Batch, y: np.ndarray) -> tuple[float, dict, np.ndarray]:
+        """J_Q = sum over qf1, qf2 of mean_b 1/2 (Q_k(s, a) - y)^2; its gradient; Q (2, B)."""
+        q, q_cache = self._q(self.qf_params, batch.obs, batch.actions)
+        td = q - y
+        loss = float(0.5 * np.mean(td * td, axis=1).sum())
+        _, grads = nn.backward(self.qf_params, q_cache, (td / td.shape[1])[..., None])
+        return loss, grads, q
+
+    def actor_loss_and_grads(self, obs, a_pi, pi_cache, f_s, df_da, df_dlogp, alpha) -> tuple[float, dict]:
+        """J_pi = -mean_b [mean_i min(Q1, Q2)(s, a^i) + alpha F^(s)] and its gradient w.r.t. the actor.
+
+        The gradient reaches the actions through the critics' input gradient (only the
+        critic attaining the minimum gets a nonzero output gradient) and the regularizer,
+        then the actor's parameters through the reparameterization.
+        """
+        n_samples, batch, _ = a_pi.shape
+        q_pi, (q_cache, second_smaller) = self._q_samples(self.qf_params, obs, a_pi)
+        d_qmin = np.full(second_smaller.shape, -1.0 / (batch * n_samples), dtype=self.dtype)
+        d_q = np.stack([np.where(second_smaller, 0, d_qmin), np.where(second_smaller, d_qmin, 0)])
+        d_rows, _ = nn.backward(self.qf_params, q_cache, d_q[..., None], param_grads=False)
+        d_actions = d_rows[:, self.obs_dim:].reshape(a_pi.shape)
+        if df_da is not None and alpha:
+            d_actions = d_actions - (alpha / batch) * df_da
+        if df_dlogp is not None:
+            grads = self.actor.backward(self.actor_params, pi_cache, d_actions, -(alpha / batch) * df_dlogp)
+        else:
+            grads = self.actor.backward(self.actor_params, pi_cache, d_actions)
+        loss = -float(np.mean(q_pi.mean(axis=0) + alpha * f_s))
+        return loss, grads
 
     # -- acting ---------------------------------------------------------------
 
@@ -148,6 +170,8 @@ class Agent:
         obs2 = obs[None] if single else obs
         if deterministic:
             a = self.actor.mode(self.actor_params, obs2)
+        elif rng is None:
+            raise ValueError("a stochastic action needs rng (a numpy Generator); or pass deterministic=True")
         else:
             a = self.actor.sample(self.actor_params, obs2, 1, rng)[0][0]
         return a[0] if single else a
@@ -155,6 +179,7 @@ class Agent:
     # -- state as plain arrays ------------------------------------------------
 
     def state_dict(self) -> dict[str, np.ndarray]:
+        """Every array of the agent under flat names (views of the live arrays, not copies)."""
         out = {}
         out.update(nn.flatten("actor", self.actor_params))
         out.update(nn.flatten("qf", self.qf_params))
@@ -165,22 +190,35 @@ class Agent:
         return out
 
     def load_state_dict(self, state: dict[str, np.ndarray], weights_only: bool = False) -> None:
-        for prefix, params in (("actor", self.actor_params), ("qf", self.qf_params),
-                               ("qf_target", self.qf_target_params)):
-            if weights_only and prefix != "actor":
-                continue
-            _copy_into(prefix, params, nn.unflatten(prefix, state))
-        if weights_only:
-            return
-        self.log_alpha["log_alpha"][...] = state["log_alpha"]
-        for name in ("actor_opt", "qf_opt", "alpha_opt"):
-            getattr(self, name).load_state_dict(nn.unflatten(name, state))
+        """Copy a ``state_dict`` in; every name and shape is checked before anything is overwritten."""
+        groups = [("actor", self.actor_params)]
+        if not weights_only:
+            groups += [("qf", self.qf_params), ("qf_target", self.qf_target_params)]
+        loaded = {prefix: nn.unflatten(prefix, state) for prefix, _ in groups}
+        for prefix, params in groups:
+            _check_like(prefix, params, loaded[prefix])
+        if not weights_only:
+            if np.shape(state.get("log_alpha")) != (1,):
+                raise ValueError(f"'log_alpha' has shape {np.shape(state.get('log_alpha'))}, expected (1,)")
+            opt_states = {name: nn.unflatten(name, state) for name in ("actor_opt", "qf_opt", "alpha_opt")}
+            for name, opt_state in opt_states.items():
+                opt = getattr(self, name)
+                _check_like(f"{name}/m", opt.m, nn.unflatten("m", opt_state))
+                _check_like(f"{name}/v", opt.v, nn.unflatten("v", opt_state))
+                if "t" not in opt_state:
+                    raise ValueError(f"'{name}/t' is missing")
+        for prefix, params in groups:
+            for k, arr in loaded[prefix].items():
+                params[k][...] = arr
+        if not weights_only:
+            self.log_alpha["log_alpha"][...] = state["log_alpha"]
+            for name, opt_state in opt_states.items():
+                getattr(self, name).load_state_dict(opt_state)
 
 
-def _copy_into(prefix: str, params: dict, loaded: dict) -> None:
+def _check_like(prefix: str, params: dict, loaded: dict) -> None:
     if loaded.keys() != params.keys():
         raise ValueError(f"'{prefix}' holds arrays {sorted(loaded)}, expected {sorted(params)}")
     for k, arr in loaded.items():
         if arr.shape != params[k].shape:
             raise ValueError(f"'{prefix}/{k}' has shape {arr.shape}, expected {params[k].shape}")
-        params[k][...] = arr

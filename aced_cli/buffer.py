@@ -51,20 +51,28 @@ class ReplayBuffer:
         return Batch(self.obs[idx], self.actions[idx], self.rewards[idx], self.next_obs[idx], self.terminated[idx])
 
     def state_dict(self) -> dict[str, np.ndarray]:
-        """The filled part only, oldest first, plus the ring position."""
+        """The filled part only, oldest first (copies), and the ring position ``pos``."""
         n = len(self)
         order = np.arange(n) if not self.full else (np.arange(n) + self.pos) % self.capacity
         out = {name: getattr(self, name)[order] for name in FIELDS}
+        out["pos"] = np.array(self.pos, dtype=np.int64)
         return out
 
     def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
+        """Restore ``state_dict``. A full ring of the same capacity gets its rows back where they
+        were (so a seeded ``sample`` draws the same transitions); otherwise rows go oldest first."""
         n = state["obs"].shape[0]
         if n > self.capacity:
             raise ValueError(f"the saved buffer holds {n} transitions, more than the capacity {self.capacity}")
         for name in FIELDS:
             target = getattr(self, name)
-            if state[name].shape[1:] != target.shape[1:]:
-                raise ValueError(f"the saved buffer's '{name}' has shape {state[name].shape}, expected (*, {target.shape[1:]})")
-            target[:n] = state[name]
-        self.pos = n % self.capacity
-        self.full = n == self.capacity
+            if state[name].shape[1:] != target.shape[1:] or state[name].shape[0] != n:
+                raise ValueError(f"the saved buffer's '{name}' has shape {state[name].shape}, "
+                                 f"expected ({n}, {', '.join(map(str, target.shape[1:]))})")
+        full = n == self.capacity
+        pos = int(state["pos"]) % self.capacity if full and "pos" in state else 0
+        rows = (np.arange(n) + pos) % self.capacity
+        for name in FIELDS:
+            getattr(self, name)[rows] = state[name]
+        self.pos = pos if full else n
+        self.full = full

@@ -51,11 +51,14 @@ def load_npz(path: str | Path, kind: str = FORMAT) -> tuple[dict[str, np.ndarray
         raise CheckpointError(f"no such file: {path}")
     if path.is_dir():
         raise CheckpointError(f"{path} is a folder, not a checkpoint file")
+    if not zipfile.is_zipfile(path):
+        raise CheckpointError(f"{path} is not a readable .npz checkpoint (not a zip archive: another format, "
+                              "or truncated)")
     try:
         with np.load(path, allow_pickle=False) as data:
             arrays = {name: data[name] for name in data.files}
     except ValueError as exc:
-        if "allow_pickle" in str(exc) or "Object arrays" in str(exc):
+        if "Object arrays" in str(exc) or "pickled" in str(exc):
             raise CheckpointError(f"{path} holds an object array (pickled data); refusing to load it") from None
         raise CheckpointError(f"{path} is not a readable .npz checkpoint ({exc})") from None
     except (OSError, zipfile.BadZipFile, EOFError, KeyError) as exc:

@@ -26,6 +26,11 @@ def _opt(name: str, **kw):
     return typer.Option(getattr(DEFAULTS, name), help=help_of(name), **kw)
 
 
+def _on_command_line(ctx, name: str) -> bool:
+    source = ctx.get_parameter_source(name)
+    return source is not None and source.name == "COMMANDLINE"
+
+
 def _parse_hidden(text: str) -> tuple[int, ...]:
     try:
         widths = tuple(int(w) for w in text.split(",") if w.strip())
@@ -38,6 +43,7 @@ def _parse_hidden(text: str) -> tuple[int, ...]:
 
 @app.command()
 def train(
+    ctx: typer.Context,
     env: str = _opt("env"),
     policy: str = _opt("policy"),
     reg: str = _opt("reg"),
@@ -56,19 +62,34 @@ def train(
     tau: float = _opt("tau"),
     eval_every: int = _opt("eval_every"),
     eval_episodes: int = _opt("eval_episodes"),
+    checkpoint_every: int = _opt("checkpoint_every"),
     threads: int = _opt("threads"),
     out: Optional[Path] = typer.Option(None, help="run folder (default runs/<env>-<policy>-<reg>-<phi>-s<seed>-<time>)"),
-    force: bool = typer.Option(False, "--force", help="overwrite a run folder that already holds a run"),
+    resume: Optional[Path] = typer.Option(None, help="continue the run in this folder (with --steps: the new total)"),
+    force: bool = typer.Option(False, "--force", help="overwrite a run folder that holds a run; allow a replay "
+                               "buffer larger than half the free memory"),
     quiet: bool = typer.Option(False, "--quiet", help="print nothing while training"),
 ):
     """Train ACED on a Gymnasium environment (the paper's settings unless a flag says otherwise)."""
     from .config import TrainConfig
-    from .train import train as run_training
+    from .trainer import resume as resume_run
+    from .trainer import train as run_training
 
+    if resume is not None:
+        allowed = {"resume", "steps", "threads", "quiet"}
+        # (compared by name: Typer ships its own copy of Click's ParameterSource)
+        given = [name for name in ctx.params if name not in allowed and _on_command_line(ctx, name)]
+        if given:
+            flags = ", ".join("--" + g.replace("_", "-") for g in given)
+            raise UserError(f"--resume continues a run with its own settings; only --steps, --threads and "
+                            f"--quiet may go with it, not {flags}")
+        resume_run(resume, steps=steps if _on_command_line(ctx, "steps") else None, quiet=quiet, threads=threads or None)
+        return
     config = TrainConfig(env=env, policy=policy, reg=reg, phi=phi, n=n, alpha=alpha.strip().lower(),
                          target_std=target_std, steps=steps, seed=seed, learning_starts=learning_starts,
                          batch_size=batch_size, hidden=_parse_hidden(hidden), lr=lr, buffer_size=buffer_size,
-                         gamma=gamma, tau=tau, eval_every=eval_every, eval_episodes=eval_episodes, threads=threads)
+                         gamma=gamma, tau=tau, eval_every=eval_every, eval_episodes=eval_episodes,
+                         checkpoint_every=checkpoint_every, threads=threads)
     run_training(config, out=out, force=force, quiet=quiet)
 
 
@@ -86,7 +107,7 @@ def eval_(
 
     from .checkpoint import load_policy
     from .envs import ActionScaler, make_env, space_signature
-    from .train import evaluate
+    from .trainer import evaluate
 
     if episodes < 1:
         raise UserError(f"--episodes must be at least 1, got {episodes}")
@@ -120,13 +141,19 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``aced`` command: user errors become one sentence and exit code 2."""
     from .checkpoint import CheckpointError
     from .envs import EnvError
-    from .train import RunError
+    from .trainer import RunError, TrainingDiverged, TrainingInterrupted
 
     try:
         app(args=argv, prog_name="aced", standalone_mode=False)
     except (UserError, RunError, EnvError, CheckpointError) as exc:
         print(f"aced: error: {exc}", file=sys.stderr)
         return 2
+    except TrainingInterrupted as exc:
+        print(f"aced: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except TrainingDiverged as exc:
+        print(f"aced: error: {exc}", file=sys.stderr)
+        return 3
     except typer.Exit as exc:
         return exc.exit_code
     except KeyboardInterrupt:

@@ -32,6 +32,7 @@ class TrainConfig:
     tau: float = _f(0.005, "Polyak averaging rate of the target critics")
     eval_every: int = _f(5_000, "evaluate every this many steps (0: never)")
     eval_episodes: int = _f(10, "episodes per evaluation (deterministic policy)")
+    checkpoint_every: int = _f(50_000, "also save checkpoint.npz and buffer.npz every this many steps (0: only at evaluations and the end)")
     threads: int = _f(0, "BLAS threads (0: leave the library's default)")
 
     @property

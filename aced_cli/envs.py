@@ -28,7 +28,7 @@ def make_env(env_id: str, render_mode: str | None = None):
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", DeprecationWarning)  # v4 MuJoCo ids are the paper's
-            env = gym.make(name, render_mode=render_mode)
+            env = gym.make(name, **({"render_mode": render_mode} if render_mode else {}))
     except gym.error.Error as exc:
         raise EnvError(f"cannot make environment '{env_id}': {exc}") from None
     except ImportError as exc:

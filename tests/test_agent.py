@@ -1,0 +1,438 @@
+"""Tests of aced_cli.agent: the ACED / SAC update (paper Algorithm 1, DESIGN Sec. 2).
+
+Gradients of the critic loss and of the actor objective are checked end to end
+against float64 central finite differences of the returned losses; the losses and
+the Bellman target against recomputations written here (explicit per-critic MLPs,
+a brute-force GED estimator); alpha, Polyak and the state dict against their
+definitions.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from aced_cli import actors, ged, nn
+from aced_cli.agent import Agent
+from aced_cli.buffer import Batch
+from aced_cli.config import REGULARIZERS, TrainConfig
+
+OBS_DIM, ACT_DIM = 3, 2
+ALPHA = 0.7
+
+
+# ---------------------------------------------------------------------------
+# Helpers (kept here: conftest.py belongs to another suite)
+
+
+def fd_param_grads(loss, params: dict, h: float = 1e-6) -> dict:
+    """Central differences of the scalar ``loss()`` w.r.t. every entry of the arrays of
+    ``params``, perturbed in place (and restored exactly) one entry at a time."""
+    grads = {}
+    for name, p in params.items():
+        g = np.zeros(p.shape, dtype=np.float64)
+        for idx in np.ndindex(p.shape):
+            orig = p[idx]
+            p[idx] = orig + h
+            up = float(loss())
+            p[idx] = orig - h
+            down = float(loss())
+            p[idx] = orig
+            g[idx] = (up - down) / (2.0 * h)
+        grads[name] = g
+    return grads
+
+
+def assert_grads_close(analytic: dict, numeric: dict, rtol=1e-5, atol=1e-7):
+    assert analytic.keys() == numeric.keys()
+    for k in numeric:
+        assert np.shape(analytic[k]) == numeric[k].shape, k
+        np.testing.assert_allclose(analytic[k], numeric[k], rtol=rtol, atol=atol, err_msg=f"gradient of {k}")
+
+
+def make_agent(seed=0, obs_dim=OBS_DIM, act_dim=ACT_DIM, **cfg) -> Agent:
+    cfg.setdefault("hidden", (6, 5))
+    return Agent(TrainConfig(**cfg), obs_dim, act_dim, np.random.default_rng(seed), dtype=np.float64)
+
+
+def make_batch(seed=0, batch=4, obs_dim=OBS_DIM, act_dim=ACT_DIM, terminated=None, dtype=np.float64) -> Batch:
+    rng = np.random.default_rng(seed)
+    term = (rng.random(batch) < 0.5) if terminated is None else np.asarray(terminated)
+    return Batch(rng.normal(size=(batch, obs_dim)).astype(dtype),
+                 rng.uniform(-1, 1, size=(batch, act_dim)).astype(dtype),
+                 rng.normal(size=batch).astype(dtype),
+                 rng.normal(size=(batch, obs_dim)).astype(dtype),
+                 term.astype(dtype))
+
+
+def q_ref(params, obs, actions):
+    """Both critics written out member by member: (2, R) for obs (R, m), actions (R, n)."""
+    x = np.concatenate([obs, actions], axis=1).astype(np.float64)
+    L = nn.num_layers(params)
+    out = []
+    for k in range(2):
+        h = x
+        for i in range(L):
+            h = h @ params[f"W{i}"][k] + params[f"b{i}"][k, 0]
+            if i < L - 1:
+                h = np.maximum(h, 0.0)
+        out.append(h[:, 0])
+    return np.stack(out)
+
+
+def q_min_ref(params, obs, a):
+    """min(Q1, Q2) at each of N sampled actions a (N, B, n) of the states obs (B, m): (N, B)."""
+    n_samples, batch, _ = a.shape
+    rows = np.tile(obs, (n_samples, 1))
+    return q_ref(params, rows, a.reshape(n_samples * batch, -1)).min(axis=0).reshape(n_samples, batch)
+
+
+def ged_power_brute(a, k=0.25):
+    """F^ of paper eq. (4) for phi = z^k, by explicit loops over pairs, closed-form m and C."""
+    n_samples, batch, n = a.shape
+    p = 2 * k + 1
+    C = 2**p / (p * (p + 1))
+    out = np.zeros(batch)
+    for b in range(batch):
+        total = 0.0
+        for i in range(n_samples):
+            for j in range(n_samples):
+                if i != j:
+                    total += sum(((a[i, b, d] - a[j, b, d]) ** 2 + ged.EPS) ** k for d in range(n))
+        total /= n_samples * (n_samples - 1)
+        for i in range(n_samples):
+            for d in range(n):
+                x = a[i, b, d]
+                total -= (2.0 / n_samples) * ((1 + x) ** p + (1 - x) ** p) / (2 * p)
+        out[b] = total + n * C
+    return out
+
+
+def internal_power_brute(a, k=0.25):
+    n_samples, batch, n = a.shape
+    return np.array([sum(((a[i, b, d] - a[j, b, d]) ** 2 + ged.EPS) ** k
+                         for i in range(n_samples) for j in range(n_samples) if i != j for d in range(n))
+                     / (n_samples * (n_samples - 1)) for b in range(batch)])
+
+
+def gmd_brute(a):
+    n_samples, batch, n = a.shape
+    return np.array([sum(abs(a[i, b, d] - a[j, b, d])
+                         for i in range(n_samples) for j in range(n_samples) if i != j for d in range(n))
+                     / (n_samples * (n_samples - 1)) for b in range(batch)])
+
+
+def sg_entropy_brute(agent, obs, a):
+    """-mean_i log pi(a^i|s) of the tanh-squashed Gaussian, from the density formula."""
+    out = nn.forward(agent.actor_params, obs)[0]
+    mu, log_std = out[:, :ACT_DIM], np.clip(out[:, ACT_DIM:], -20, 2)
+    x = np.arctanh(a)
+    std = np.exp(log_std)
+    logp = (-0.5 * ((x - mu) / std) ** 2 - log_std - 0.5 * math.log(2 * math.pi) - np.log(1 - np.tanh(x) ** 2)).sum(-1)
+    return -logp.mean(axis=0)
+
+
+def regularizer_ref(agent, obs, a):
+    reg = agent.config.reg
+    if reg == "ged":
+        return ged_power_brute(a)
+    if reg == "internal":
+        return internal_power_brute(a)
+    if reg == "gmd":
+        return gmd_brute(a)
+    if reg == "entropy":
+        return sg_entropy_brute(agent, obs, a)
+    return np.zeros(a.shape[1])
+
+
+VALID = [(p, r) for p in actors.POLICIES for r in REGULARIZERS if r != "entropy" or p == "sg"]
+
+
+# ---------------------------------------------------------------------------
+# Critic loss
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_critic_loss_and_grads_match_finite_differences(seed):
+    agent = make_agent(seed)
+    batch = make_batch(seed + 10, batch=3)
+    y = np.random.default_rng(seed + 20).normal(size=3)
+    loss, grads, q = agent.critic_loss_and_grads(batch, y)
+
+    q_expected = q_ref(agent.qf_params, batch.obs, batch.actions)
+    np.testing.assert_allclose(q, q_expected, rtol=1e-12, atol=1e-14)
+    assert loss == pytest.approx(0.5 * ((q_expected - y) ** 2).mean(axis=1).sum(), rel=1e-12)
+
+    numeric = fd_param_grads(lambda: agent.critic_loss_and_grads(batch, y)[0], agent.qf_params)
+    assert_grads_close(grads, numeric)
+
+
+# ---------------------------------------------------------------------------
+# Actor objective, end to end
+
+
+ACTOR_CASES = [("dm", "ged"), ("sg", "ged"), ("gm", "ged"), ("nn", "ged"), ("dm", "internal"),
+               ("gm", "internal"), ("sg", "gmd"), ("gm", "gmd"), ("sg", "entropy"), ("dm", "none"), ("nn", "none")]
+
+
+@pytest.mark.parametrize("policy,reg", ACTOR_CASES)
+def test_actor_loss_and_grads_match_finite_differences(policy, reg):
+    agent = make_agent(1, policy=policy, reg=reg, n=3)
+    obs = np.random.default_rng(5).normal(size=(2, OBS_DIM))
+
+    def objective():
+        a_pi, cache = agent.actor.sample(agent.actor_params, obs, 3, np.random.default_rng(42))
+        f, dfa, dfl = agent.regularizer(a_pi, cache)
+        return agent.actor_loss_and_grads(obs, a_pi, cache, f, dfa, dfl, ALPHA), a_pi
+
+    (loss, grads), a_pi = objective()
+
+    # the loss, recomputed: -mean_b [mean_i min(Q1, Q2)(s, a^i) + alpha F^(s)]
+    if reg == "gmd":
+        assert np.abs(a_pi[0] - a_pi[1]).min() > 1e-3 and np.abs(a_pi[1] - a_pi[2]).min() > 1e-3
+    f_ref = regularizer_ref(agent, obs, a_pi)
+    alpha = ALPHA  # "none" gives F = 0, so alpha does not matter there
+    expected = -np.mean(q_min_ref(agent.qf_params, obs, a_pi).mean(axis=0) + alpha * f_ref)
+    assert loss == pytest.approx(expected, rel=1e-10, abs=1e-12)
+
+    numeric = fd_param_grads(lambda: objective()[0][0], agent.actor_params)
+    assert_grads_close(grads, numeric)
+    assert max(np.abs(g).max() for g in numeric.values()) > 1e-4
+
+
+def test_actor_regularizer_gradient_is_weighted_by_alpha():
+    """Only the alpha F^ part differs between two alphas: grads(a1) - grads(a2) is (a1 - a2) dF-part."""
+    agent = make_agent(2, policy="gm", reg="ged", n=3)
+    obs = np.random.default_rng(1).normal(size=(2, OBS_DIM))
+    a_pi, cache = agent.actor.sample(agent.actor_params, obs, 3, np.random.default_rng(0))
+    f, dfa, dfl = agent.regularizer(a_pi, cache)
+    l0, g0 = agent.actor_loss_and_grads(obs, a_pi, cache, f, dfa, dfl, 0.0)
+    l1, g1 = agent.actor_loss_and_grads(obs, a_pi, cache, f, dfa, dfl, 1.0)
+    l2, g2 = agent.actor_loss_and_grads(obs, a_pi, cache, f, dfa, dfl, 2.0)
+    assert l2 - l1 == pytest.approx(l1 - l0, rel=1e-10)
+    assert l1 - l0 == pytest.approx(-np.mean(f), rel=1e-10)
+    for k in g0:
+        np.testing.assert_allclose(g2[k] - g1[k], g1[k] - g0[k], rtol=1e-8, atol=1e-12)
+    assert any(np.abs(g1[k] - g0[k]).max() > 1e-6 for k in g0)
+
+
+# ---------------------------------------------------------------------------
+# The Bellman target
+
+
+@pytest.mark.parametrize("policy,reg", [("dm", "ged"), ("gm", "gmd"), ("sg", "entropy"), ("nn", "none")])
+@pytest.mark.parametrize("alpha", [ALPHA, 0.0])
+def test_critic_target_stops_only_at_termination(policy, reg, alpha):
+    agent = make_agent(3, policy=policy, reg=reg, n=3, gamma=0.9)
+    # make the targets differ from the online critics, so using the wrong ones is seen
+    noise = np.random.default_rng(8)
+    for v in agent.qf_target_params.values():
+        v += 0.3 * noise.normal(size=v.shape)
+    batch = make_batch(4, batch=5, terminated=[1, 0, 1, 0, 0])
+    y = agent.critic_target(batch, alpha, np.random.default_rng(17))
+    assert y.shape == (5,)
+
+    term = batch.terminated == 1
+    np.testing.assert_array_equal(y[term], batch.rewards[term])  # no bootstrap at all
+
+    a_next, _ = agent.actor.sample(agent.actor_params, batch.next_obs, 3, np.random.default_rng(17))
+    v_next = q_min_ref(agent.qf_target_params, batch.next_obs, a_next).mean(axis=0)
+    if reg != "none":
+        v_next = v_next + alpha * regularizer_ref(agent, batch.next_obs, a_next)
+    expected = batch.rewards + 0.9 * v_next
+    np.testing.assert_allclose(y[~term], expected[~term], rtol=1e-10, atol=1e-12)
+    assert np.all(np.abs(y[~term] - batch.rewards[~term]) > 1e-6)  # it did bootstrap
+
+
+# ---------------------------------------------------------------------------
+# update()
+
+
+@pytest.mark.parametrize("policy,reg", VALID)
+def test_update_runs_for_every_valid_combination(policy, reg):
+    agent = make_agent(0, policy=policy, reg=reg)
+    batch = make_batch(1, batch=6, dtype=np.float32)  # what the replay buffer hands out
+    before_actor = {k: v.copy() for k, v in agent.actor_params.items()}
+    before_q = {k: v.copy() for k, v in agent.qf_params.items()}
+    rng = np.random.default_rng(2)
+    for _ in range(3):
+        metrics = agent.update(batch, rng)
+        assert set(metrics) >= {"q_loss", "actor_loss", "alpha", "alpha_loss", "regularizer", "q_mean"}
+        assert all(isinstance(v, float) and math.isfinite(v) for v in metrics.values()), metrics
+    assert any(not np.array_equal(before_actor[k], agent.actor_params[k]) for k in before_actor)
+    assert any(not np.array_equal(before_q[k], agent.qf_params[k]) for k in before_q)
+    assert all(v.dtype == np.float64 for v in agent.actor_params.values())
+    if reg == "none":
+        assert metrics["alpha"] == 0.0 and metrics["regularizer"] == 0.0
+
+
+def test_fixed_alpha_never_moves_log_alpha():
+    agent = make_agent(0, alpha="0.3")
+    assert agent.target is None
+    batch = make_batch(1, batch=6)
+    rng = np.random.default_rng(0)
+    for _ in range(4):
+        m = agent.update(batch, rng)
+        assert m["alpha"] == 0.3
+        assert m["alpha_loss"] == 0.0
+    assert agent.log_alpha["log_alpha"][0] == 0.0
+    assert agent.alpha == 0.3
+
+
+@pytest.mark.parametrize("alpha", ["auto", "0.5"])
+def test_reg_none_has_alpha_zero(alpha):
+    agent = make_agent(0, reg="none", alpha=alpha)
+    batch = make_batch(1, batch=6)
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        m = agent.update(batch, rng)
+        assert m["alpha"] == 0.0
+    assert agent.log_alpha["log_alpha"][0] == 0.0
+
+
+@pytest.mark.parametrize("policy,reg,target_std,direction", [
+    ("dm", "ged", 1e-3, -1),  # T ~ F of a point mass: the policy is more spread, alpha falls
+    ("dm", "ged", 1.0, +1),  # T ~ F of tanh(Z), close to uniform: the policy is narrower, alpha rises
+    ("gm", "internal", 1e-3, -1),
+    ("gm", "gmd", 1.0, +1),
+])
+def test_automatic_alpha_moves_towards_the_target(policy, reg, target_std, direction):
+    agent = make_agent(0, policy=policy, reg=reg, target_std=target_std, n=3, lr=1e-3)
+    assert agent.target == pytest.approx(ged.target_value(agent.config.phi, ACT_DIM, target_std, reg=reg))
+    batch = make_batch(1, batch=6)
+    params_before = {k: v.copy() for k, v in agent.actor_params.items()}
+    m = agent.update(batch, np.random.default_rng(5))
+
+    # the step-1 samples are the first draws of the update's generator
+    a, _ = agent.actor.sample(params_before, batch.obs, 3, np.random.default_rng(5))
+    f_mean = float(np.mean(regularizer_ref(agent, batch.obs, a)))
+    assert m["regularizer"] == pytest.approx(f_mean, rel=1e-10)
+    gap = f_mean - agent.target
+    assert np.sign(-gap) == direction
+    # Adam's first step on d(log_alpha * gap)/d(log_alpha) = gap moves by lr * gap / (|gap| + eps)
+    log_alpha = agent.log_alpha["log_alpha"][0]
+    assert log_alpha == pytest.approx(-1e-3 * gap / (abs(gap) + 1e-8), rel=1e-9)
+    assert np.sign(log_alpha) == direction
+    assert m["alpha"] == 1.0  # this step's alpha was taken before its own update
+
+    for _ in range(5):
+        agent.update(batch, np.random.default_rng(6))
+    previous = float(agent.log_alpha["log_alpha"][0])
+    m = agent.update(batch, np.random.default_rng(7))
+    assert m["alpha"] == pytest.approx(math.exp(previous), rel=1e-12)
+    assert np.sign(agent.log_alpha["log_alpha"][0]) == direction
+
+
+def test_automatic_alpha_follows_an_explicit_target():
+    agent = make_agent(0, reg="ged")
+    batch = make_batch(1, batch=6)
+    agent.target = 10.0  # far above any F (F <= 0 in expectation): alpha must grow
+    agent.update(batch, np.random.default_rng(0))
+    up = agent.log_alpha["log_alpha"][0]
+    assert up > 0
+    agent.target = -100.0  # far below: alpha must shrink
+    agent.update(batch, np.random.default_rng(0))
+    assert agent.log_alpha["log_alpha"][0] < up
+
+
+def test_entropy_target_is_minus_action_dim():
+    agent = make_agent(0, policy="sg", reg="entropy")
+    assert agent.target == -ACT_DIM
+
+
+def test_polyak_after_one_update():
+    tau = 0.25
+    agent = make_agent(0, tau=tau)
+    noise = np.random.default_rng(3)
+    for v in agent.qf_target_params.values():
+        v += 0.1 * noise.normal(size=v.shape)
+    old_target = {k: v.copy() for k, v in agent.qf_target_params.items()}
+    old_online = {k: v.copy() for k, v in agent.qf_params.items()}
+    agent.update(make_batch(1, batch=6), np.random.default_rng(0))
+    for k in old_target:
+        assert not np.allclose(agent.qf_params[k], old_online[k])  # the critics did move
+        expected = (1 - tau) * old_target[k] + tau * agent.qf_params[k]
+        np.testing.assert_allclose(agent.qf_target_params[k], expected, rtol=1e-13, atol=1e-15)
+
+
+def test_many_updates_reduce_the_critic_loss():
+    agent = make_agent(1, hidden=(32, 32), lr=1e-3, gamma=0.9)
+    batch = make_batch(2, batch=8)
+    rng = np.random.default_rng(3)
+    losses = [agent.update(batch, rng)["q_loss"] for _ in range(300)]
+    assert losses[0] > 0.5
+    assert np.mean(losses[-10:]) < 0.3 * losses[0]
+
+
+# ---------------------------------------------------------------------------
+# Acting
+
+
+@pytest.mark.parametrize("policy", actors.POLICIES)
+def test_act_shapes_and_deterministic_mode(policy):
+    agent = make_agent(0, policy=policy)
+    obs = np.random.default_rng(0).normal(size=(4, OBS_DIM))
+    np.testing.assert_array_equal(agent.act(obs, deterministic=True), agent.actor.mode(agent.actor_params, obs))
+    single = agent.act(obs[0], np.random.default_rng(1))
+    assert single.shape == (ACT_DIM,)
+    assert np.all(np.abs(single) < 1)
+    assert agent.act(obs, np.random.default_rng(1)).shape == (4, ACT_DIM)
+
+
+# ---------------------------------------------------------------------------
+# State dict
+
+
+@pytest.mark.parametrize("policy,reg", [("dm", "ged"), ("sg", "entropy"), ("nn", "gmd")])
+def test_state_dict_round_trip_gives_identical_updates(policy, reg):
+    batch = make_batch(1, batch=6)
+    a = make_agent(0, policy=policy, reg=reg)
+    rng = np.random.default_rng(9)
+    for _ in range(3):
+        a.update(batch, rng)
+    b = make_agent(123, policy=policy, reg=reg)  # different init
+    b.load_state_dict({k: np.array(v) for k, v in a.state_dict().items()})
+    assert b.alpha == a.alpha
+    for _ in range(2):
+        ma = a.update(batch, np.random.default_rng(4))
+        mb = b.update(batch, np.random.default_rng(4))
+        assert ma == mb
+    sa, sb = a.state_dict(), b.state_dict()
+    assert sa.keys() == sb.keys()
+    for k in sa:
+        np.testing.assert_array_equal(sa[k], sb[k], err_msg=k)
+    # loaded arrays are copies: updating one agent leaves the other alone
+    a.update(batch, np.random.default_rng(0))
+    assert any(not np.array_equal(a.actor_params[k], b.actor_params[k]) for k in a.actor_params)
+
+
+def test_load_state_dict_weights_only_loads_the_actor():
+    a, b = make_agent(0), make_agent(1)
+    b_qf = {k: v.copy() for k, v in b.qf_params.items()}
+    b.load_state_dict(a.state_dict(), weights_only=True)
+    for k in a.actor_params:
+        np.testing.assert_array_equal(b.actor_params[k], a.actor_params[k])
+    for k in b_qf:
+        np.testing.assert_array_equal(b.qf_params[k], b_qf[k])
+
+
+@pytest.mark.parametrize("key", ["actor/W0", "qf/b1", "qf_target/W2", "actor_opt/m/W1"])
+def test_load_state_dict_rejects_a_wrong_shape(key):
+    a, b = make_agent(0), make_agent(1)
+    state = {k: np.array(v) for k, v in a.state_dict().items()}
+    assert key in state
+    state[key] = np.zeros(state[key].shape + (2,))
+    with pytest.raises(ValueError, match="shape"):
+        b.load_state_dict(state)
+
+
+def test_load_state_dict_rejects_other_networks():
+    a = make_agent(0, hidden=(6, 5))
+    b = make_agent(1, hidden=(6, 5, 4))  # one more layer: other array names
+    with pytest.raises(ValueError):
+        b.load_state_dict(a.state_dict())
+    c = make_agent(1, policy="sg")
+    with pytest.raises(ValueError):
+        c.load_state_dict(a.state_dict())

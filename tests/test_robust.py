@@ -1,0 +1,274 @@
+"""Robust runs: exact resume, refusing bad checkpoints, interrupts, the divergence guard, memory."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+import zipfile
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium import spaces
+
+import aced_cli
+from aced_cli.checkpoint import CheckpointError, load_npz, save_npz
+from aced_cli.cli import main
+from aced_cli.trainer import TrainingDiverged, resume
+
+TINY = dict(hidden=(16, 16), batch_size=32, eval_episodes=1)
+
+
+def arrays_of(run_dir):
+    return load_npz(run_dir / "checkpoint.npz")[0]
+
+
+def assert_bit_identical(a, b):
+    assert a.keys() == b.keys()
+    for k in a:
+        assert a[k].dtype == b[k].dtype and np.array_equal(a[k], b[k]), k
+
+
+# ---------------------------------------------------------------------------
+# Exact resume
+
+
+@pytest.mark.parametrize("policy", ["dm", "sg"])
+def test_half_run_resumed_equals_full_run_bit_for_bit(policy, tmp_path):
+    """S = 1200 on Pendulum-v1 (200-step episodes): S/2 = 600 is an episode boundary."""
+    common = dict(env="Pendulum-v1", learning_starts=300, eval_every=400, seed=7, quiet=True, policy=policy, **TINY)
+    full = aced_cli.train(steps=1200, out=tmp_path / "full", **common)
+    half = aced_cli.train(steps=600, out=tmp_path / "half", **common)
+    assert half.steps == 600 and (tmp_path / "half" / "buffer.npz").exists()
+    resumed = resume(tmp_path / "half", steps=1200, quiet=True)
+    assert resumed.steps == 1200 and resumed.episodes == full.episodes == 6
+    assert_bit_identical(arrays_of(tmp_path / "full"), arrays_of(tmp_path / "half"))
+    # the replay buffers and the evaluations agree too
+    assert_bit_identical(load_npz(tmp_path / "full" / "buffer.npz", kind="aced-buffer")[0],
+                         load_npz(tmp_path / "half" / "buffer.npz", kind="aced-buffer")[0])
+    full_rows = (tmp_path / "full" / "progress.csv").read_text().splitlines()
+    half_rows = (tmp_path / "half" / "progress.csv").read_text().splitlines()
+    drop_timing = lambda rows: [r.split(",")[:1] + r.split(",")[2:-1] for r in rows]  # noqa: E731
+    assert drop_timing(full_rows) == drop_timing(half_rows)
+    meta = load_npz(tmp_path / "half" / "checkpoint.npz")[1]
+    assert meta["step"] == 1200 and meta["trainer"]["episodes"] == 6
+
+
+def test_resume_mid_episode_starts_a_fresh_episode(tmp_path):
+    common = dict(env="Pendulum-v1", learning_starts=100, eval_every=0, seed=1, quiet=True, **TINY)
+    aced_cli.train(steps=250, out=tmp_path / "run", **common)  # 50 steps into the second episode
+    meta = load_npz(tmp_path / "run" / "checkpoint.npz")[1]
+    assert meta["trainer"]["in_episode"] is True
+    result = resume(tmp_path / "run", steps=450, quiet=True)
+    # the interrupted episode is not counted: 1 done before, then 200-step episodes from step 251
+    assert result.episodes == 2
+    buf = result.buffer
+    assert len(buf) == 450
+    # step 251 starts from a reset observation, not from where the interrupted episode was
+    assert not np.array_equal(buf.obs[250], buf.next_obs[249])
+    np.testing.assert_array_equal(buf.obs[251], buf.next_obs[250])
+
+
+def test_resume_refuses_what_it_cannot_continue(tmp_path, capsys):
+    aced_cli.train(env="Pendulum-v1", steps=100, learning_starts=50, eval_every=0, quiet=True,
+                   out=tmp_path / "run", **TINY)
+    assert main(["train", "--resume", str(tmp_path / "nowhere")]) == 2
+    assert "no such run folder" in capsys.readouterr().err
+    assert main(["train", "--resume", str(tmp_path / "run"), "--steps", "50"]) == 2
+    assert "already done" in capsys.readouterr().err
+    assert main(["train", "--resume", str(tmp_path / "run"), "--env", "Hopper-v4"]) == 2
+    assert "--resume" in capsys.readouterr().err
+    (tmp_path / "run" / "buffer.npz").unlink()
+    assert main(["train", "--resume", str(tmp_path / "run"), "--steps", "200"]) == 2
+    assert "buffer.npz" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------------
+# Checkpoints that must be refused
+
+
+@pytest.fixture(scope="module")
+def good_checkpoint(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ckpt") / "run"
+    aced_cli.train(env="Pendulum-v1", steps=60, learning_starts=30, eval_every=0, quiet=True, out=out, **TINY)
+    return out / "checkpoint.npz"
+
+
+class _Evil:
+    """Unpickling this would create a file: proof that a pickle payload never runs."""
+
+    def __init__(self, path):
+        self.path = path
+
+    def __reduce__(self):
+        return (open, (self.path, "w"))
+
+
+def test_a_pickle_payload_is_refused_and_never_runs(good_checkpoint, tmp_path, capsys):
+    marker = tmp_path / "pwned"
+    arrays, meta = load_npz(good_checkpoint)
+    evil = tmp_path / "evil.npz"
+    payload = dict(arrays)
+    payload["actor/W0"] = np.array([_Evil(str(marker))], dtype=object)
+    payload["__meta__"] = np.array(json.dumps(meta))
+    np.savez(evil, **payload)  # numpy pickles the object array on write
+    for argv in (["eval", str(evil)],):
+        assert main(argv) == 2
+        assert "object array" in capsys.readouterr().err
+    with pytest.raises(CheckpointError, match="object array"):
+        aced_cli.load_policy(evil)
+    assert not marker.exists()
+
+
+def test_truncated_foreign_and_missing_files_are_refused(good_checkpoint, tmp_path, capsys):
+    truncated = tmp_path / "truncated.npz"
+    truncated.write_bytes(good_checkpoint.read_bytes()[:2000])
+    text = tmp_path / "notes.npz"
+    text.write_text("not a checkpoint")
+    plain = tmp_path / "plain.npz"
+    np.savez(plain, x=np.zeros(3))
+    cases = [(truncated, "not a readable"), (text, "not a readable"), (plain, "not an aced checkpoint"),
+             (tmp_path / "missing.npz", "no such file"), (tmp_path, "is a folder")]
+    for path, message in cases:
+        assert main(["eval", str(path)]) == 2, path
+        err = capsys.readouterr().err
+        assert message in err and "Traceback" not in err, (path, err)
+
+
+def test_another_architecture_or_format_version_is_refused(good_checkpoint, tmp_path, capsys):
+    arrays, meta = load_npz(good_checkpoint)
+    other_arch = dict(meta, config=dict(meta["config"], policy="sg"))  # arrays of a dm actor
+    save_npz(tmp_path / "arch.npz", arrays, other_arch)
+    assert main(["eval", str(tmp_path / "arch.npz")]) == 2
+    assert "does not match" in capsys.readouterr().err
+    wider = dict(meta, config=dict(meta["config"], hidden=[32, 32]))
+    save_npz(tmp_path / "wider.npz", arrays, wider)
+    assert main(["eval", str(tmp_path / "wider.npz")]) == 2
+    assert "shape" in capsys.readouterr().err
+    save_npz(tmp_path / "future.npz", arrays, dict(meta, format_version=99))
+    assert main(["eval", str(tmp_path / "future.npz")]) == 2
+    assert "format version 99" in capsys.readouterr().err
+
+
+def test_other_env_spaces_are_refused(good_checkpoint, capsys):
+    assert main(["eval", str(good_checkpoint), "--env", "MountainCarContinuous-v0"]) == 2
+    assert "spaces" in capsys.readouterr().err
+
+
+def test_checkpoints_are_written_atomically(good_checkpoint, tmp_path, monkeypatch):
+    from aced_cli import checkpoint
+
+    arrays, meta = load_npz(good_checkpoint)
+    target = tmp_path / "c.npz"
+    save_npz(target, arrays, meta)
+    before = target.read_bytes()
+
+    def savez_then_disk_full(f, **payload):
+        f.write(b"PK\x03\x04 half a zip")
+        raise OSError("No space left on device")
+
+    monkeypatch.setattr(checkpoint.np, "savez", savez_then_disk_full)
+    with pytest.raises(OSError, match="No space"):
+        save_npz(target, arrays, meta)
+    assert target.read_bytes() == before  # the old file is intact
+    assert [p.name for p in tmp_path.iterdir()] == ["c.npz"]  # and no temp file is left behind
+    monkeypatch.undo()
+    assert zipfile.is_zipfile(target) and load_npz(target)[1]["step"] == meta["step"]
+
+
+# ---------------------------------------------------------------------------
+# Interrupts
+
+
+def _start_training(out, steps=200_000):
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    cmd = [sys.executable, "-m", "aced_cli", "train", "--env", "Pendulum-v1", "--steps", str(steps),
+           "--learning-starts", "100", "--eval-every", "0", "--hidden", "16,16", "--batch-size", "32",
+           "--out", str(out)]
+    return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_signal_saves_and_says_how_to_resume(sig, code, tmp_path):
+    out = tmp_path / "run"
+    proc = _start_training(out)
+    deadline = time.time() + 60
+    while not (out / "progress.csv").exists() and time.time() < deadline:
+        time.sleep(0.2)
+    time.sleep(2.0)  # well into the updates
+    proc.send_signal(sig)
+    stdout, stderr = proc.communicate(timeout=60)
+    assert proc.returncode == code, stderr
+    assert f"aced train --resume {out}" in stderr and "Traceback" not in stderr
+    _, meta = load_npz(out / "checkpoint.npz")
+    step = meta["step"]
+    assert 100 < step < 200_000
+    result = resume(out, steps=step + 50, quiet=True)
+    assert result.steps == step + 50
+
+
+# ---------------------------------------------------------------------------
+# The divergence guard
+
+
+class NanAfterEnv(gym.Env):
+    """A well-behaved env whose reward turns NaN after 400 steps."""
+
+    def __init__(self):
+        self.observation_space = spaces.Box(-1.0, 1.0, (2,), np.float64)
+        self.action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
+        self.total = 0
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        return np.zeros(2), {}
+
+    def step(self, action):
+        self.total += 1
+        reward = float("nan") if self.total > 400 else -float(action[0]) ** 2
+        return np.zeros(2), reward, False, False, {}
+
+
+gym.register("AcedNanAfter-v0", entry_point=NanAfterEnv, max_episode_steps=50)
+
+
+def test_divergence_stops_the_run_and_keeps_the_last_good_checkpoint(tmp_path, capsys):
+    out = tmp_path / "run"
+    argv = ["train", "--env", "AcedNanAfter-v0", "--steps", "2000", "--learning-starts", "100",
+            "--eval-every", "300", "--eval-episodes", "1", "--hidden", "8,8", "--batch-size", "16",
+            "--out", str(out), "--quiet"]
+    code = main(argv)
+    err = capsys.readouterr().err
+    assert code == 3
+    assert "diverged at step" in err and "loss" in err and "checkpoint.npz" in err
+    step = int(err.split("diverged at step ")[1].split(":")[0])
+    assert 400 < step < 2000
+    arrays, meta = load_npz(out / "checkpoint.npz")
+    assert meta["step"] == 300  # the last evaluation before the NaN rewards
+    assert all(np.all(np.isfinite(a)) for a in arrays.values())
+    with pytest.raises(TrainingDiverged):
+        aced_cli.train(env="AcedNanAfter-v0", steps=2000, learning_starts=100, eval_every=0, quiet=True,
+                       out=tmp_path / "api", hidden=(8, 8), batch_size=16)
+
+
+# ---------------------------------------------------------------------------
+# Memory and paths
+
+
+def test_a_buffer_beyond_half_the_free_memory_is_refused(tmp_path, capsys):
+    argv = ["train", "--env", "Pendulum-v1", "--steps", str(10**12), "--buffer-size", str(10**12),
+            "--out", str(tmp_path / "run")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "GiB" in err and "--force" in err and "--buffer-size" in err
+
+
+def test_an_unwritable_out_is_one_sentence(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    assert main(["train", "--env", "Pendulum-v1", "--steps", "10", "--learning-starts", "5",
+                 "--out", str(blocker / "run")]) == 2
+    err = capsys.readouterr().err
+    assert "run folder" in err and len(err.strip().splitlines()) == 1

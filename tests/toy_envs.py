@@ -1,0 +1,47 @@
+"""Tiny Gymnasium environments that tests/test_buffer_envs.py makes through ``toy_envs:EnvId``.
+
+Importing this module registers them (that is what the ``module:EnvId`` form relies on).
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+TOY_LOW = np.array([-3.0, 0.0], dtype=np.float32)  # non-unit, asymmetric bounds
+TOY_HIGH = np.array([1.0, 5.0], dtype=np.float32)
+
+
+class AcedToyEnv(gym.Env):
+    """Observation: 3 numbers; action in [-3, 1] x [0, 5]; reward -|a - midpoint|^2."""
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, action_low=TOY_LOW, action_high=TOY_HIGH, obs_shape=(3,), render_mode=None):
+        self.action_space = spaces.Box(np.asarray(action_low, np.float32), np.asarray(action_high, np.float32),
+                                       dtype=np.float32)
+        self.observation_space = spaces.Box(-np.inf, np.inf, shape=obs_shape, dtype=np.float32)
+        self._t = 0
+
+    def reset(self, *, seed=None, options=None):
+        super().reset(seed=seed)
+        self._t = 0
+        return self.np_random.normal(size=self.observation_space.shape).astype(np.float32), {}
+
+    def step(self, action):
+        self._t += 1
+        mid = 0.5 * (self.action_space.low + self.action_space.high)
+        reward = -float(np.sum((np.asarray(action) - mid) ** 2))
+        obs = self.np_random.normal(size=self.observation_space.shape).astype(np.float32)
+        return obs, reward, False, False, {}
+
+
+def _register(env_id, **kwargs):
+    if env_id not in gym.registry:
+        gym.register(id=env_id, entry_point=AcedToyEnv, max_episode_steps=5, kwargs=kwargs)
+
+
+_register("AcedToy-v0")
+_register("AcedToyUnbounded-v0", action_low=[-np.inf], action_high=[np.inf])
+_register("AcedToyImageObs-v0", obs_shape=(2, 2))
