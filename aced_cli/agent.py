@@ -53,13 +53,16 @@ class Agent:
             return self.config.fixed_alpha
         return float(np.exp(self.log_alpha["log_alpha"][0]))
 
-    def regularizer(self, actions: np.ndarray, cache) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
-        """F^(s) per state (B,), and its gradients w.r.t. the actions (N, B, n) and w.r.t. log pi (N, B)."""
+    def regularizer(self, actions: np.ndarray, cache, need_grad: bool = True):
+        """F^(s) per state (B,), and its gradients w.r.t. the actions (N, B, n) and w.r.t. log pi (N, B).
+
+        A gradient that does not apply (or ``need_grad=False``, for the critic target) is None.
+        """
         reg = self.config.reg
         if reg == "ged":
-            values, d_actions = ged.regularizer_value_and_grad(actions, self.phi)
+            values, d_actions = ged.regularizer_value_and_grad(actions, self.phi, need_grad=need_grad)
         elif reg == "internal":
-            values, d_actions = ged.internal_energy_value_and_grad(actions, self.phi)
+            values, d_actions = ged.internal_energy_value_and_grad(actions, self.phi, need_grad=need_grad)
         elif reg == "gmd":
             values, d_actions = ged.gmd_value_and_grad(actions)
         elif reg == "entropy":
@@ -78,13 +81,13 @@ class Agent:
         return q[..., 0], cache
 
     def _q_samples(self, params, obs, actions):
-        """min(Q1, Q2) at each of the N sampled actions per state: (N, B), plus what backward needs."""
+        """min(Q1, Q2) at each sampled action: actions (K, B, n) -> (K, B), plus what backward needs."""
         n_samples, batch, _ = actions.shape
         obs_rows = np.broadcast_to(obs, (n_samples,) + obs.shape).reshape(n_samples * batch, -1)
         q, cache = self._q(params, obs_rows, actions.reshape(n_samples * batch, -1))
-        second_smaller = q[1] < q[0]
-        q_min = np.where(second_smaller, q[1], q[0]).reshape(n_samples, batch)
-        return q_min, (cache, second_smaller)
+        argmin = (q[1] < q[0]).astype(np.intp)  # the critic attaining the minimum, per row
+        q_min = np.where(argmin == 1, q[1], q[0]).reshape(n_samples, batch)
+        return q_min, (cache, argmin)
 
     # -- the update -----------------------------------------------------------
 
@@ -122,12 +125,13 @@ class Agent:
     def critic_target(self, batch: Batch, alpha: float, rng: np.random.Generator) -> np.ndarray:
         """y = r + gamma (1 - terminated) (mean_i Qtarget_min(s', a'^i) + alpha F^(s')), (B,).
 
-        The a'^i are N fresh actor samples at s'. Only ``terminated`` stops the
-        bootstrap: at a time-limit truncation s' is the true last observation.
+        The a'^i are N fresh actor samples at s'; the mean runs over the first n_q of
+        them (all N by default), F^ over all N. Only ``terminated`` stops the bootstrap:
+        at a time-limit truncation s' is the true last observation.
         """
         a_next, next_cache = self.actor.sample(self.actor_params, batch.next_obs, self.config.n, rng)
-        f_next = self.regularizer(a_next, next_cache)[0] if alpha else 0.0
-        q_next, _ = self._q_samples(self.qf_target_params, batch.next_obs, a_next)
+        f_next = self.regularizer(a_next, next_cache, need_grad=False)[0] if alpha else 0.0
+        q_next, _ = self._q_samples(self.qf_target_params, batch.next_obs, a_next[: self.config.q_samples])
         v_next = q_next.mean(axis=0) + alpha * f_next
         return (batch.rewards + self.config.gamma * (1.0 - batch.terminated) * v_next).astype(self.dtype)
 
@@ -142,18 +146,20 @@ class Agent:
     def actor_loss_and_grads(self, obs, a_pi, pi_cache, f_s, df_da, df_dlogp, alpha) -> tuple[float, dict]:
         """J_pi = -mean_b [mean_i min(Q1, Q2)(s, a^i) + alpha F^(s)] and its gradient w.r.t. the actor.
 
-        The gradient reaches the actions through the critics' input gradient (only the
-        critic attaining the minimum gets a nonzero output gradient) and the regularizer,
-        then the actor's parameters through the reparameterization.
+        The Q mean runs over the first n_q samples (all N by default), F^ over all N.
+        The gradient reaches the actions through the input gradient of the critic that
+        attains the minimum (the other one's output gradient is zero, so it is skipped)
+        and through the regularizer, then the actor's parameters by reparameterization.
         """
-        n_samples, batch, _ = a_pi.shape
-        q_pi, (q_cache, second_smaller) = self._q_samples(self.qf_params, obs, a_pi)
-        d_qmin = np.full(second_smaller.shape, -1.0 / (batch * n_samples), dtype=self.dtype)
-        d_q = np.stack([np.where(second_smaller, 0, d_qmin), np.where(second_smaller, d_qmin, 0)])
-        d_rows, _ = nn.backward(self.qf_params, q_cache, d_q[..., None], param_grads=False)
-        d_actions = d_rows[:, self.obs_dim:].reshape(a_pi.shape)
+        n_samples, batch, act_dim = a_pi.shape
+        n_q = self.config.q_samples
+        q_pi, (q_cache, argmin) = self._q_samples(self.qf_params, obs, a_pi[:n_q])
+        d_qmin = np.full((n_q * batch, 1), -1.0 / (batch * n_q), dtype=self.dtype)
+        d_rows = nn.backward_input_selected(self.qf_params, q_cache, argmin, d_qmin)
+        d_actions = np.zeros(a_pi.shape, dtype=self.dtype)
+        d_actions[:n_q] = d_rows[:, self.obs_dim:].reshape(n_q, batch, act_dim)
         if df_da is not None and alpha:
-            d_actions = d_actions - (alpha / batch) * df_da
+            d_actions -= (alpha / batch) * df_da
         if df_dlogp is not None:
             grads = self.actor.backward(self.actor_params, pi_cache, d_actions, -(alpha / batch) * df_dlogp)
         else:
@@ -179,11 +185,12 @@ class Agent:
     # -- state as plain arrays ------------------------------------------------
 
     def state_dict(self) -> dict[str, np.ndarray]:
-        """Every array of the agent under flat names (views of the live arrays, not copies)."""
+        """A snapshot (copies) of every array of the agent, under flat names."""
+        copy = lambda params: {k: v.copy() for k, v in params.items()}  # noqa: E731
         out = {}
-        out.update(nn.flatten("actor", self.actor_params))
-        out.update(nn.flatten("qf", self.qf_params))
-        out.update(nn.flatten("qf_target", self.qf_target_params))
+        out.update(nn.flatten("actor", copy(self.actor_params)))
+        out.update(nn.flatten("qf", copy(self.qf_params)))
+        out.update(nn.flatten("qf_target", copy(self.qf_target_params)))
         out["log_alpha"] = self.log_alpha["log_alpha"].copy()
         for name in ("actor_opt", "qf_opt", "alpha_opt"):
             out.update(nn.flatten(name, getattr(self, name).state_dict()))

@@ -49,6 +49,7 @@ def train(
     reg: str = _opt("reg"),
     phi: str = _opt("phi"),
     n: int = _opt("n"),
+    n_q: int = _opt("n_q"),
     alpha: str = _opt("alpha"),
     target_std: float = _opt("target_std"),
     steps: int = _opt("steps"),
@@ -85,7 +86,7 @@ def train(
                             f"--quiet may go with it, not {flags}")
         resume_run(resume, steps=steps if _on_command_line(ctx, "steps") else None, quiet=quiet, threads=threads or None)
         return
-    config = TrainConfig(env=env, policy=policy, reg=reg, phi=phi, n=n, alpha=alpha.strip().lower(),
+    config = TrainConfig(env=env, policy=policy, reg=reg, phi=phi, n=n, n_q=n_q, alpha=alpha.strip().lower(),
                          target_std=target_std, steps=steps, seed=seed, learning_starts=learning_starts,
                          batch_size=batch_size, hidden=_parse_hidden(hidden), lr=lr, buffer_size=buffer_size,
                          gamma=gamma, tau=tau, eval_every=eval_every, eval_episodes=eval_episodes,
@@ -135,6 +136,90 @@ def eval_(
                   f"{result['mean_return']:.1f}", f"{result['std_return']:.1f}",
                   f"{np.min(returns):.1f}", f"{np.max(returns):.1f}")
     Console().print(table)
+
+
+@app.command()
+def bandit(
+    alpha: str = typer.Option("0.5", help="regularization weight alpha >= 0; a comma list (0.1,0.5,2) gives one panel per alpha"),
+    reward: str = typer.Option("multimodal", help="reward on [-1, 1]: unimodal, or multimodal (optima at +-0.7, a lesser one at 0)"),
+    phi: str = typer.Option("power-0.25", help="GED kernel phi: power-K (0<K<1), log, log1p-K, frac-K, exp-K (K>0)"),
+    reg: str = typer.Option("ged", help="regularizer: ged, gmd (Gini mean difference) or internal (pair term only)"),
+    policy: str = typer.Option("dm", help="learned policy: dm (Dirac mixture), gm (generator) or sg (squashed Gaussian)"),
+    steps: int = typer.Option(3000, help="Adam steps of the learned policy"),
+    seed: int = typer.Option(0, help="seed of the one random generator of the run"),
+    grid: int = typer.Option(201, help="points of the exact solver's uniform grid on [-1, 1]"),
+    plot: Optional[Path] = typer.Option(None, help="also save the panels as a PNG (needs the extra aced-cli[plot])"),
+    as_json: bool = typer.Option(False, "--json", help="print JSON (one object, a list for several alphas) instead of plots"),
+):
+    """The continuous-armed bandit of Figure 1: the exact regularized optimum and a learned policy."""
+    from . import bandit as bd
+
+    if plot is not None:
+        try:
+            import matplotlib  # noqa: F401  (checked before the work; bandit.save_plot uses it)
+        except ImportError:
+            raise UserError("--plot needs matplotlib: pip install 'aced-cli[plot]'") from None
+        if not plot.parent.is_dir():
+            raise UserError(f"cannot write the plot '{plot}': the folder '{plot.parent}' does not exist")
+    try:
+        config = bd.BanditConfig(reward=reward.strip().lower(), phi=phi, reg=reg.strip().lower(),
+                                 alphas=bd.parse_alphas(alpha), policy=policy.strip().lower(),
+                                 steps=steps, grid=grid, seed=seed)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
+    panels = bd.run(config)
+    if plot is not None:
+        bd.save_plot(panels, config.reward, plot, title=f"{config.reward} reward, {config.reg}, {config.phi}")
+    if as_json:
+        print(json.dumps(bd.to_json(config, panels)))
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console(highlight=False)
+    console.print(f"aced bandit: {config.describe()}", markup=False)
+    for panel in panels:
+        console.print("\n".join(bd.text_panel(panel, config.reward)), markup=False)
+    table = Table(title=f"{config.reward} reward, {config.reg}, {config.phi}")
+    for col in ("alpha", "policy", "E r", "F", "d_phi(pi, u)", "d_phi(learned, exact)"):
+        table.add_column(col, justify="right")
+    for p in panels:
+        table.add_row(f"{p.alpha:g}", "exact", f"{p.exact.expected_reward:.4f}", f"{p.exact.F:.4f}",
+                      f"{p.d_uniform:.4f}", "")
+        table.add_row("", f"learned {config.policy}", f"{p.learned_reward:.4f}", f"{p.learned_F:.4f}",
+                      f"{p.learned_d_uniform:.4f}", f"{p.d_learned_exact:.4f}")
+    console.print(table)
+    worst = max(panels, key=lambda p: p.exact.gap)
+    console.print(f"exact optimum: grid {config.grid}, Frank-Wolfe gap <= {worst.exact.gap:.1e} "
+                  f"(after {worst.exact.iterations} iterations)", markup=False)
+    if plot is not None:
+        console.print(f"plot: {plot}", markup=False)
+
+
+@app.command()
+def bench(
+    env: str = typer.Option("Hopper-v4", help="environment of the training-loop and memory figures"),
+    steps: int = typer.Option(2000, help="env steps timed in the training loop, after 2000 warm-up steps"),
+    threads: int = typer.Option(0, help="BLAS threads (0: the library's default)"),
+    updates: int = typer.Option(40, help="updates timed per variant (median of 3 timings)"),
+    memory: bool = typer.Option(True, "--memory/--no-memory", help="also measure the peak RSS of a run"),
+    as_json: bool = typer.Option(False, "--json", help="print one JSON object instead of a table"),
+):
+    """Measure speed in one sitting: updates/s per variant, training-loop steps/s, the matmul ceiling, memory."""
+    from rich.console import Console
+
+    from . import bench as benchmark
+
+    if steps < 1 or updates < 1:
+        raise UserError("--steps and --updates must be at least 1")
+    err = Console(stderr=True)
+    results = benchmark.run(env, steps=steps, threads=threads, updates=updates, memory=memory,
+                            progress=None if as_json else lambda label: err.print(f"measuring {label} ...",
+                                                                                  highlight=False))
+    if as_json:
+        print(json.dumps(results, indent=2))
+    else:
+        Console().print(benchmark.table(results))
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -19,6 +19,8 @@ class TrainConfig:
     reg: str = _f("ged", "regularizer: ged, internal (pair term only), gmd (Gini mean difference), entropy (SAC), none")
     phi: str = _f("power-0.25", "GED kernel phi: power-K (0<K<1), log, log1p-K, frac-K, exp-K (K>0)")
     n: int = _f(2, "actions sampled per state for the regularizer and the Q averages (N >= 2)")
+    n_q: int = _f(0, "of the N samples, how many the critics score in the actor objective and the target "
+                   "(0: all N, the paper's choice); fewer is also unbiased and cheaper, the regularizer always uses all N")
     alpha: str = _f("auto", "regularization weight: 'auto' (tuned towards the target) or a number >= 0")
     target_std: float = _f(0.09, "automatic alpha: target F is that of tanh(std * Z), Z ~ N(0, I)")
     steps: int = _f(200_000, "total environment steps")
@@ -34,6 +36,11 @@ class TrainConfig:
     eval_episodes: int = _f(10, "episodes per evaluation (deterministic policy)")
     checkpoint_every: int = _f(50_000, "also save checkpoint.npz and buffer.npz every this many steps (0: only at evaluations and the end)")
     threads: int = _f(0, "BLAS threads (0: leave the library's default)")
+
+    @property
+    def q_samples(self) -> int:
+        """How many of the N samples per state the critics score."""
+        return self.n_q or self.n
 
     @property
     def fixed_alpha(self) -> float | None:

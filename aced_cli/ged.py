@@ -75,6 +75,10 @@ class Phi:
     def deriv(self, z):
         raise NotImplementedError
 
+    def value_and_deriv(self, z):
+        """(phi(z), phi'(z)) at once; families override it where one reuses the other."""
+        return self(z), self.deriv(z)
+
     def G(self, t):
         raise NotImplementedError
 
@@ -104,10 +108,19 @@ class PowerPhi(Phi):
     k: float
 
     def __call__(self, z):
+        # sqrt is several times cheaper than a general power: it matters at N = 32
+        if self.k == 0.5:
+            return np.sqrt(z)
+        if self.k == 0.25:
+            return np.sqrt(np.sqrt(z))
         return np.power(z, self.k)
 
     def deriv(self, z):
         return self.k * np.power(z, self.k - 1.0)
+
+    def value_and_deriv(self, z):
+        value = self(z)
+        return value, self.k * value / z  # k z^(k-1) from z^k: no second power (z > 0 here)
 
     def G(self, t):
         p = 2.0 * self.k + 1.0
@@ -125,6 +138,9 @@ class LogPhi(Phi):
 
     def deriv(self, z):
         return 1.0 / np.asarray(z, dtype=np.float64)
+
+    def value_and_deriv(self, z):
+        return np.log(z), 1.0 / z
 
     def G(self, t):
         # int_0^t 2 log|s| ds = 2 (t log|t| - t)
@@ -233,8 +249,8 @@ def _check_actions(actions) -> np.ndarray:
     return a
 
 
-def _pair_term(a: np.ndarray, phi: Phi, per_dim: bool) -> tuple[np.ndarray, np.ndarray]:
-    """1/(N(N-1)) sum_{i != j} g(a^i, a^j) over (N, B, n) samples and its gradient.
+def _pair_term(a: np.ndarray, phi: Phi, per_dim: bool, need_grad: bool = True):
+    """1/(N(N-1)) sum_{i != j} g(a^i, a^j) over (N, B, n) samples and its gradient (or None).
 
     Each unordered pair is computed once; the incidence matmul sends +grad to i, -grad to j.
     """
@@ -242,14 +258,15 @@ def _pair_term(a: np.ndarray, phi: Phi, per_dim: bool) -> tuple[np.ndarray, np.n
     i, j, incidence = _pairs(n_samples)
     diff = a[i] - a[j]  # (P, B, n)
     scale = 2.0 / (n_samples * (n_samples - 1))
-    if per_dim:
-        z = diff * diff + EPS
-        value = scale * phi(z).sum(axis=(0, 2))
-        dpair = (2.0 * scale) * phi.deriv(z) * diff
-    else:
-        z = np.einsum("pbd,pbd->pb", diff, diff) + EPS
-        value = scale * phi(z).sum(axis=0)
-        dpair = (2.0 * scale) * phi.deriv(z)[..., None] * diff
+    z = diff * diff if per_dim else np.einsum("pbd,pbd->pb", diff, diff)
+    z += EPS
+    if not need_grad:
+        values = phi(z)
+        return scale * values.sum(axis=(0, 2) if per_dim else 0), None
+    values, derivs = phi.value_and_deriv(z)
+    value = scale * values.sum(axis=(0, 2) if per_dim else 0)
+    derivs *= 2.0 * scale
+    dpair = derivs * diff if per_dim else derivs[..., None] * diff
     grad = np.tensordot(incidence, dpair, axes=1)
     return value, grad
 
@@ -264,23 +281,26 @@ def regularizer_value_and_grad(
     per_dim: bool = True,
     n_uniform: int = 16,
     rng: np.random.Generator | None = None,
-) -> tuple[np.ndarray, np.ndarray]:
+    need_grad: bool = True,
+) -> tuple[np.ndarray, np.ndarray | None]:
     """Unbiased estimate of F = -d~_phi^2(q, u) per state and its gradient.
 
     actions: (N, B, n) samples in [-1, 1], N >= 2 per state.
     Returns values (B,) and grads (N, B, n) = dF^/d actions, both float64.
     ``per_dim=False`` gives the joint form -d_phi^2(q, u) instead, whose uniform
     term E_{a'~u} phi(||a - a'||^2) is estimated from ``n_uniform`` uniform draws
-    per state taken from ``rng`` (required then).
+    per state taken from ``rng`` (required then). ``need_grad=False`` skips the
+    gradient (returned as None), e.g. for the critic target.
     """
     a = _check_actions(actions)
     phi = get_phi(phi)
     n_samples, batch, n_dim = a.shape
-    value, grad = _pair_term(a, phi, per_dim)
+    value, grad = _pair_term(a, phi, per_dim, need_grad)
     if per_dim:
         ac = np.clip(a, -ACTION_CLIP, ACTION_CLIP)
         value += (-2.0 / n_samples) * phi.uniform_mean(ac).sum(axis=(0, 2))
-        grad += (-2.0 / n_samples) * phi.uniform_mean_deriv(ac)
+        if need_grad:
+            grad += (-2.0 / n_samples) * phi.uniform_mean_deriv(ac)
         value += n_dim * phi.uniform_pair_mean()
     else:
         if rng is None:
@@ -291,17 +311,19 @@ def regularizer_value_and_grad(
         du = a[:, None] - u[None]  # (N, M, B, n)
         zu = np.einsum("nmbd,nmbd->nmb", du, du)
         value += (-2.0 / n_samples) * phi(zu).mean(axis=1).sum(axis=0)
-        grad += (-4.0 / (n_samples * n_uniform)) * np.einsum("nmb,nmbd->nbd", phi.deriv(zu), du)
+        if need_grad:
+            grad += (-4.0 / (n_samples * n_uniform)) * np.einsum("nmb,nmbd->nbd", phi.deriv(zu), du)
         value += joint_pair_constant(phi, n_dim)
     return value, grad
 
 
-def internal_energy_value_and_grad(actions: np.ndarray, phi: str | Phi, per_dim: bool = True) -> tuple[np.ndarray, np.ndarray]:
+def internal_energy_value_and_grad(actions: np.ndarray, phi: str | Phi, per_dim: bool = True,
+                                   need_grad: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
     """The pair term alone, E_{a,a'~q} g(a, a') ("internal energy", paper Sec. 5.3).
 
-    actions: (N, B, n). Returns values (B,), grads (N, B, n).
+    actions: (N, B, n). Returns values (B,), grads (N, B, n) (None if not need_grad).
     """
-    return _pair_term(_check_actions(actions), get_phi(phi), per_dim)
+    return _pair_term(_check_actions(actions), get_phi(phi), per_dim, need_grad)
 
 
 def gmd_value_and_grad(actions: np.ndarray, per_dim: bool = True) -> tuple[np.ndarray, np.ndarray]:
@@ -397,6 +419,14 @@ def target_value(phi: str | Phi, n: int, std: float = 0.09, reg: str = "ged") ->
     return n * _target_value_1d(get_phi(phi), float(std), reg)
 
 
+@lru_cache(maxsize=1)
+def _target_nodes():
+    """Gauss-Hermite nodes for N(0, 1) and Gauss-Legendre nodes on [0, 1], computed once."""
+    zs, wz = np.polynomial.hermite_e.hermegauss(120)
+    tl, wl = np.polynomial.legendre.leggauss(400)
+    return zs, wz / math.sqrt(2.0 * math.pi), 0.5 * (tl + 1.0), 0.5 * wl
+
+
 @lru_cache(maxsize=None)
 def _target_value_1d(phi: Phi, std: float, reg: str = "ged") -> float:
     """One dimension: E phi((a - a')^2 + eps) - 2 E m(a) + C for a, a' iid tanh(std Z).
@@ -406,11 +436,7 @@ def _target_value_1d(phi: Phi, std: float, reg: str = "ged") -> float:
     is 2 int_0^inf N(u) E_v k(D^2) du; the substitution u = 10 t^4 smooths the
     singularity of phi at D = 0 for Gauss-Legendre in t, Gauss-Hermite in v.
     """
-    zs, wz = np.polynomial.hermite_e.hermegauss(120)
-    wz = wz / math.sqrt(2.0 * math.pi)
-    tl, wl = np.polynomial.legendre.leggauss(400)
-    t = 0.5 * (tl + 1.0)
-    wt = 0.5 * wl
+    zs, wz, t, wt = _target_nodes()
     u = 10.0 * t**4
     du_dt = 40.0 * t**3
     z1 = (zs[None, :] + u[:, None]) / math.sqrt(2.0)

@@ -14,6 +14,8 @@ member its own rows. Output is (E, B, out).
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 Params = dict[str, np.ndarray]
@@ -127,6 +129,28 @@ def backward(
     return d, grads
 
 
+def backward_input_selected(params: Params, cache: list[np.ndarray], member: np.ndarray,
+                            dy: np.ndarray) -> np.ndarray:
+    """dL/dx of a stacked ensemble whose output gradient is nonzero for one member per row.
+
+    x: (R, in), shared by the E members; member: (R,) ints, the member whose output
+    row r receives dy[r] (R, out); every other member's output gradient is zero.
+    Each row is backpropagated through its own member only: R rows of matmuls
+    instead of E * R (the actor's gradient through min(Q1, Q2) needs no more).
+    """
+    n = num_layers(params)
+    dx = np.empty((dy.shape[0], params["W0"].shape[-2]), dtype=dy.dtype)
+    for e in range(params["W0"].shape[0]):
+        rows = np.flatnonzero(member == e)
+        d = dy[rows]
+        for i in reversed(range(n)):
+            d = d @ params[f"W{i}"][e].T
+            if i > 0:
+                d *= cache[i][e, rows] > 0  # ReLU mask of this member's rows
+        dx[rows] = d
+    return dx
+
+
 # ---------------------------------------------------------------------------
 # Optimisation
 
@@ -144,27 +168,41 @@ class Adam:
         self.m = {k: np.zeros_like(p) for k, p in params.items()}
         self.v = {k: np.zeros_like(p) for k, p in params.items()}
         self.t = 0
+        self._scratch: dict[str, np.ndarray] = {}
 
     def step(self, params: Params, grads: Params) -> None:
         """One descent step on ``params`` along ``grads`` (gradients of a loss)."""
         self.t += 1
         b1, b2 = self.beta1, self.beta2
         # Bias corrections folded into the step size and eps (Kingma & Ba, end of Sec. 2):
-        # the same update as lr * m_hat / (sqrt(v_hat) + eps), with fewer temporaries.
-        step_size = self.lr * np.sqrt(1.0 - b2**self.t) / (1.0 - b1**self.t)
-        eps_hat = self.eps * np.sqrt(1.0 - b2**self.t)
+        # the same update as lr * m_hat / (sqrt(v_hat) + eps). Python floats, not NumPy
+        # scalars, so that float32 arrays stay float32 (NEP 50).
+        step_size = self.lr * math.sqrt(1.0 - b2**self.t) / (1.0 - b1**self.t)
+        eps_hat = self.eps * math.sqrt(1.0 - b2**self.t)
         for k, g in grads.items():
-            m, v = self.m[k], self.v[k]
-            m *= b1
-            m += (1.0 - b1) * g
-            v *= b2
-            v += (1.0 - b2) * np.square(g)
-            params[k] -= step_size * m / (np.sqrt(v) + eps_hat)
+            m, v, p = self.m[k], self.v[k], params[k]
+            tmp = self._scratch.get(k)
+            if tmp is None or tmp.shape != p.shape or tmp.dtype != p.dtype:
+                tmp = self._scratch[k] = np.empty_like(p)
+            # in place with one scratch array: no temporaries on the training hot path
+            np.subtract(g, m, out=tmp)
+            tmp *= 1.0 - b1
+            m += tmp  # m = b1 m + (1 - b1) g
+            np.multiply(g, g, out=tmp)
+            tmp -= v
+            tmp *= 1.0 - b2
+            v += tmp  # v = b2 v + (1 - b2) g^2
+            np.sqrt(v, out=tmp)
+            tmp += eps_hat
+            np.divide(m, tmp, out=tmp)
+            tmp *= step_size
+            p -= tmp
 
     def state_dict(self) -> dict[str, np.ndarray]:
+        """A snapshot (copies) of t, m and v as flat plain arrays."""
         out = {"t": np.array(self.t, dtype=np.int64)}
-        out.update(flatten("m", self.m))
-        out.update(flatten("v", self.v))
+        out.update(flatten("m", {k: v.copy() for k, v in self.m.items()}))
+        out.update(flatten("v", {k: v.copy() for k, v in self.v.items()}))
         return out
 
     def load_state_dict(self, state: dict[str, np.ndarray]) -> None:

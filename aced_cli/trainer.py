@@ -36,6 +36,7 @@ class TrainResult:
     elapsed_s: float
     steps_per_s: float
     evaluations: list[dict] = field(default_factory=list)
+    learning_steps_per_s: float | None = None  # the rate after the warm-up, updates included
     agent: Agent | None = field(default=None, repr=False)  # the trained agent, to keep using from Python
     buffer: ReplayBuffer | None = field(default=None, repr=False)
 
@@ -68,6 +69,8 @@ def validate(config: TrainConfig) -> None:
         raise RunError(f"--n must be at least 2 (the regularizer needs a pair of samples per state), got {config.n}")
     if config.n < 1:
         raise RunError(f"--n must be at least 1, got {config.n}")
+    if not 0 <= config.n_q <= config.n:
+        raise RunError(f"--n-q must be between 1 and --n ({config.n}), or 0 for all N; got {config.n_q}")
     if config.alpha != "auto":
         try:
             value = float(config.alpha)
@@ -284,12 +287,13 @@ class Trainer:
     """
 
     def __init__(self, config: TrainConfig, run_dir: Path, console, quiet: bool = False, force: bool = False):
+        from .runtime import keep_freed_memory, set_blas_threads
+
         validate(config)
         self.config, self.run_dir, self.console, self.quiet = config, Path(run_dir), console, quiet
         if config.threads:
-            from .threads import set_blas_threads
-
             set_blas_threads(config.threads)
+        keep_freed_memory()  # reuse the update's freed arrays instead of page-faulting them in again
         self.env = make_env(config.env)
         self.eval_env = make_env(config.env) if config.eval_every else None
         self.spaces = space_signature(self.env)
@@ -419,6 +423,7 @@ class Trainer:
             progress_file = open(self.run_dir / "progress.csv", "a", newline="")
             progress_csv = csv.DictWriter(progress_file, fieldnames=PROGRESS_FIELDS)
         reporter = Reporter(self.console, cfg.steps, self.quiet)
+        t_learning = learning_start_step = None
         self.t_start = time.perf_counter()
         start_step = self.step
         stop_reason = None
@@ -447,6 +452,8 @@ class Trainer:
                         self.last_train_return = self.ep_return
                         self.obs = None
 
+                    if step == cfg.learning_starts + 1 or (step == start_step + 1 and step > cfg.learning_starts):
+                        t_learning, learning_start_step = time.perf_counter(), step - 1
                     if step > cfg.learning_starts:
                         self.metrics = agent.update(self.buffer.sample(cfg.batch_size, self.rng), self.rng)
                         for name in ("q_loss", "actor_loss", "alpha"):
@@ -487,11 +494,14 @@ class Trainer:
         finally:
             reporter.close()
             progress_file.close()
+        learning_rate = None
+        if t_learning is not None:
+            learning_rate = (self.step - learning_start_step) / max(time.perf_counter() - t_learning, 1e-9)
         self.save()
         elapsed = self._session_elapsed()
         result = TrainResult(self.run_dir, self.step, self.episodes, self.best_eval, self.last_eval,
                              self.elapsed_before + elapsed, (self.step - start_step) / max(elapsed, 1e-9),
-                             self.evaluations, agent, self.buffer)
+                             self.evaluations, learning_rate, agent, self.buffer)
         if not self.quiet:
             self.console.print(summary_table(result))
         return result

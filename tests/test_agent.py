@@ -202,6 +202,31 @@ def test_actor_loss_and_grads_match_finite_differences(policy, reg):
     assert max(np.abs(g).max() for g in numeric.values()) > 1e-4
 
 
+@pytest.mark.parametrize("policy,reg", [("dm", "ged"), ("sg", "entropy"), ("gm", "ged")])
+def test_n_q_scores_a_subset_of_the_samples(policy, reg):
+    """--n-q 2 of N = 4: the critics see the first 2 samples, the regularizer all 4."""
+    agent = make_agent(4, policy=policy, reg=reg, n=4, n_q=2)
+    obs = np.random.default_rng(6).normal(size=(3, OBS_DIM))
+
+    def objective():
+        a_pi, cache = agent.actor.sample(agent.actor_params, obs, 4, np.random.default_rng(9))
+        f, dfa, dfl = agent.regularizer(a_pi, cache)
+        return agent.actor_loss_and_grads(obs, a_pi, cache, f, dfa, dfl, ALPHA), a_pi
+
+    (loss, grads), a_pi = objective()
+    expected = -np.mean(q_min_ref(agent.qf_params, obs, a_pi[:2]).mean(axis=0)
+                        + ALPHA * regularizer_ref(agent, obs, a_pi))
+    assert loss == pytest.approx(expected, rel=1e-10, abs=1e-12)
+    assert_grads_close(grads, fd_param_grads(lambda: objective()[0][0], agent.actor_params))
+    # the target averages the target critics over the first 2 of the 4 next-state samples
+    batch = make_batch(5, batch=3, terminated=[0, 0, 0])
+    y = agent.critic_target(batch, ALPHA, np.random.default_rng(3))
+    a_next, _ = agent.actor.sample(agent.actor_params, batch.next_obs, 4, np.random.default_rng(3))
+    v_next = (q_min_ref(agent.qf_target_params, batch.next_obs, a_next[:2]).mean(axis=0)
+              + ALPHA * regularizer_ref(agent, batch.next_obs, a_next))
+    np.testing.assert_allclose(y, batch.rewards + agent.config.gamma * v_next, rtol=1e-10)
+
+
 def test_actor_regularizer_gradient_is_weighted_by_alpha():
     """Only the alpha F^ part differs between two alphas: grads(a1) - grads(a2) is (a1 - a2) dF-part."""
     agent = make_agent(2, policy="gm", reg="ged", n=3)
