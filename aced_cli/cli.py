@@ -144,11 +144,12 @@ def bandit(
     reward: str = typer.Option("multimodal", help="reward on [-1, 1]: unimodal, or multimodal (optima at +-0.7, a lesser one at 0)"),
     phi: str = typer.Option("power-0.25", help="GED kernel phi: power-K (0<K<1), log, log1p-K, frac-K, exp-K (K>0)"),
     reg: str = typer.Option("ged", help="regularizer: ged, gmd (Gini mean difference) or internal (pair term only)"),
-    policy: str = typer.Option("dm", help="learned policy: dm (Dirac mixture), gm (generator) or sg (squashed Gaussian)"),
+    policy: str = typer.Option("gm", help="learned policy: gm (generator), dm (Dirac mixture) or sg (squashed Gaussian)"),
     steps: int = typer.Option(3000, help="Adam steps of the learned policy"),
+    smoothing: float = typer.Option(0.3, help="std of the Gaussian smoothing of the reward early in learning, annealed to 0 (0: off)"),
     seed: int = typer.Option(0, help="seed of the one random generator of the run"),
     grid: int = typer.Option(201, help="points of the exact solver's uniform grid on [-1, 1]"),
-    plot: Optional[Path] = typer.Option(None, help="also save the panels as a PNG (needs the extra aced-cli[plot])"),
+    plot: Optional[Path] = typer.Option(None, help="also save the panels as a PNG (needs matplotlib: pip install 'aced-cli\\[plot]')"),
     as_json: bool = typer.Option(False, "--json", help="print JSON (one object, a list for several alphas) instead of plots"),
 ):
     """The continuous-armed bandit of Figure 1: the exact regularized optimum and a learned policy."""
@@ -164,7 +165,7 @@ def bandit(
     try:
         config = bd.BanditConfig(reward=reward.strip().lower(), phi=phi, reg=reg.strip().lower(),
                                  alphas=bd.parse_alphas(alpha), policy=policy.strip().lower(),
-                                 steps=steps, grid=grid, seed=seed)
+                                 steps=steps, smoothing=smoothing, grid=grid, seed=seed)
     except ValueError as exc:
         raise UserError(str(exc)) from None
     panels = bd.run(config)

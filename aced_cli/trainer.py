@@ -303,7 +303,11 @@ class Trainer:
         check_memory(min(config.buffer_size, config.steps), obs_dim, act_dim, force)
         self.rng = np.random.default_rng(config.seed)
         self.agent = Agent(config, obs_dim, act_dim, self.rng)
-        self.buffer = ReplayBuffer(config.buffer_size, obs_dim, act_dim)
+        try:
+            self.buffer = ReplayBuffer(config.buffer_size, obs_dim, act_dim)
+        except MemoryError:
+            raise RunError(f"cannot allocate a replay buffer of {config.buffer_size:,} transitions; "
+                           "lower --buffer-size") from None
         self.step = 0
         self.episodes = 0
         self.obs = None  # None: the next step starts an episode with env.reset()
