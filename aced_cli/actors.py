@@ -98,6 +98,10 @@ class DiracMixtureActor(Actor):
         atoms, _ = self._atoms(params, obs)
         return _squash(atoms.mean(axis=-1))
 
+    def atom_actions(self, params, obs):
+        """The policy's exact law: the squashed atoms (B, n, K), each of weight 1/K per dimension."""
+        return _squash(self._atoms(params, obs)[0])
+
 
 # ---------------------------------------------------------------------------
 # SG: squashed Gaussian
@@ -292,8 +296,10 @@ class GeneratorActor(Actor):
 _ACTORS = {"dm": DiracMixtureActor, "sg": SquashedGaussianActor, "nn": NoisyNetActor, "gm": GeneratorActor}
 
 
-def make_actor(policy: str, obs_dim: int, act_dim: int, hidden=(256, 256), dtype=np.float32) -> Actor:
-    """The actor of architecture ``policy`` (one of dm, sg, nn, gm)."""
+def make_actor(policy: str, obs_dim: int, act_dim: int, hidden=(256, 256), dtype=np.float32, **options) -> Actor:
+    """The actor of architecture ``policy`` (one of dm, sg, nn, gm); ``options`` are its own
+    fields, e.g. ``atoms=64`` for dm or ``noise_dim=4`` for gm."""
     if policy not in _ACTORS:
         raise ValueError(f"unknown policy '{policy}': choose one of {', '.join(POLICIES)}")
-    return _ACTORS[policy](obs_dim=int(obs_dim), act_dim=int(act_dim), hidden=tuple(int(h) for h in hidden), dtype=dtype)
+    return _ACTORS[policy](obs_dim=int(obs_dim), act_dim=int(act_dim), hidden=tuple(int(h) for h in hidden),
+                           dtype=dtype, **options)

@@ -425,9 +425,8 @@ def learn_policy(reward, alpha: float, phi: str = "power-0.25", reg: str = "ged"
     if steps < 1 or n_samples < 2:
         raise ValueError(f"learning needs steps >= 1 and n_samples >= 2, got {steps} and {n_samples}")
     hidden, default_lr = LEARNER_DEFAULTS[policy]
-    actor = actors.make_actor(policy, obs_dim=1, act_dim=1, hidden=hidden, dtype=np.float64)
-    if policy == "dm":
-        actor = dataclasses.replace(actor, atoms=int(atoms))  # make_actor has no atoms argument
+    options = {"atoms": int(atoms)} if policy == "dm" else {}
+    actor = actors.make_actor(policy, obs_dim=1, act_dim=1, hidden=hidden, dtype=np.float64, **options)
     lr = default_lr if lr is None else lr
     estimate = _estimator(reg, phi_fn)
     obs = np.zeros((1, 1))
@@ -444,7 +443,7 @@ def learn_policy(reward, alpha: float, phi: str = "power-0.25", reg: str = "ged"
         opt.step(params, actor.backward(params, cache, d_actions))
     samples = actor.sample(params, obs, SHOWN_SAMPLES, rng)[0].reshape(-1)
     if policy == "dm":
-        points = np.tanh(actor._atoms(params, obs)[0].reshape(-1))  # the DM's law is its atoms
+        points = actor.atom_actions(params, obs).reshape(-1)  # the DM's law is its atoms
     else:
         points = actor.sample(params, obs, LAW_SAMPLES, rng)[0].reshape(-1)
     return LearnedPolicy(policy, points, np.full(points.size, 1.0 / points.size), samples)

@@ -269,6 +269,17 @@ def test_dm_mode_is_tanh_of_the_mean_atom_and_samples_are_atoms():
             seen = np.unique(a[:, b, d])
             # every sample is one of the K atoms of its own (state, dimension), and all are used
             np.testing.assert_allclose(np.sort(np.tanh(out[b, d])), seen, rtol=0, atol=1e-14)
+    # the exact law, as a public call
+    np.testing.assert_allclose(actor.atom_actions(params, obs), np.tanh(out), rtol=1e-12, atol=1e-14)
+
+
+def test_make_actor_passes_architecture_options():
+    dm = actors.make_actor("dm", 3, 2, hidden=HIDDEN, atoms=5)
+    assert dm.atoms == 5 and dm.atom_actions(dm.init(np.random.default_rng(0)), np.zeros((4, 3))).shape == (4, 2, 5)
+    gm = actors.make_actor("gm", 3, 2, hidden=HIDDEN, noise_dim=7)
+    assert gm.z_dim == 7 and gm.init(np.random.default_rng(0))["W0"].shape == (10, HIDDEN[0])
+    with pytest.raises(TypeError):
+        actors.make_actor("sg", 3, 2, atoms=5)
 
 
 def test_dm_picks_atoms_uniformly_and_independently_per_dimension():
