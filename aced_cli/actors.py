@@ -125,7 +125,7 @@ class SquashedGaussianActor(Actor):
     def sample(self, params, obs, n_samples, rng):
         mu, log_std, raw_log_std, net_cache = self._heads(params, obs)
         std = np.exp(log_std)
-        eps = rng.standard_normal((n_samples,) + mu.shape).astype(self.dtype)
+        eps = rng.standard_normal((n_samples,) + mu.shape, dtype=self.dtype)
         pre = mu + std * eps
         a = _squash(pre)
         return a, {"net": net_cache, "eps": eps, "pre": pre, "a": a, "log_std": log_std,
@@ -169,7 +169,7 @@ class SquashedGaussianActor(Actor):
 
 def _noise_scale(e: np.ndarray) -> np.ndarray:
     """f(e) = sign(e) sqrt(|e|) of factorized noisy nets."""
-    return np.sign(e) * np.sqrt(np.abs(e))
+    return np.copysign(np.sqrt(np.abs(e)), e)
 
 
 def noisy_dense_forward(layer: dict, x: np.ndarray, f_in: np.ndarray | None, f_out: np.ndarray | None):
@@ -222,8 +222,8 @@ class NoisyNetActor(Actor):
         for i in range(len(sizes) - 1):
             f_in = f_out = None
             if rng is not None:
-                f_in = _noise_scale(rng.standard_normal((h.shape[0], sizes[i]))).astype(self.dtype)
-                f_out = _noise_scale(rng.standard_normal((h.shape[0], sizes[i + 1]))).astype(self.dtype)
+                f_in = _noise_scale(rng.standard_normal((h.shape[0], sizes[i]), dtype=self.dtype))
+                f_out = _noise_scale(rng.standard_normal((h.shape[0], sizes[i + 1]), dtype=self.dtype))
             layers_cache.append((h, f_in, f_out))
             h = noisy_dense_forward(self._layer(params, i), h, f_in, f_out)
             if i < len(sizes) - 2:
@@ -278,7 +278,7 @@ class GeneratorActor(Actor):
 
     def sample(self, params, obs, n_samples, rng):
         obs = self._obs(obs)
-        z = rng.standard_normal((n_samples * obs.shape[0], self.z_dim)).astype(self.dtype)
+        z = rng.standard_normal((n_samples * obs.shape[0], self.z_dim), dtype=self.dtype)
         a, net_cache = self._run(params, _repeat_rows(obs, n_samples), z)
         a = a.reshape(n_samples, obs.shape[0], self.act_dim)
         return a, (net_cache, a)

@@ -58,13 +58,14 @@ class Agent:
 
         A gradient that does not apply (or ``need_grad=False``, for the critic target) is None.
         """
-        reg = self.config.reg
+        reg, dtype = self.config.reg, self.dtype  # the networks' precision (float32: half the cost at N = 32)
         if reg == "ged":
-            values, d_actions = ged.regularizer_value_and_grad(actions, self.phi, need_grad=need_grad)
+            values, d_actions = ged.regularizer_value_and_grad(actions, self.phi, need_grad=need_grad, dtype=dtype)
         elif reg == "internal":
-            values, d_actions = ged.internal_energy_value_and_grad(actions, self.phi, need_grad=need_grad)
+            values, d_actions = ged.internal_energy_value_and_grad(actions, self.phi, need_grad=need_grad,
+                                                                   dtype=dtype)
         elif reg == "gmd":
-            values, d_actions = ged.gmd_value_and_grad(actions)
+            values, d_actions = ged.gmd_value_and_grad(actions, dtype=dtype)
         elif reg == "entropy":
             # F^ = -(1/N) sum_i log pi(a^i|s): the entropy estimate of SAC
             logp = self.actor.log_prob(cache)
@@ -140,7 +141,7 @@ class Agent:
         q, q_cache = self._q(self.qf_params, batch.obs, batch.actions)
         td = q - y
         loss = float(0.5 * np.mean(td * td, axis=1).sum())
-        _, grads = nn.backward(self.qf_params, q_cache, (td / td.shape[1])[..., None])
+        _, grads = nn.backward(self.qf_params, q_cache, (td / td.shape[1])[..., None], input_grad=False)
         return loss, grads, q
 
     def actor_loss_and_grads(self, obs, a_pi, pi_cache, f_s, df_da, df_dlogp, alpha) -> tuple[float, dict]:

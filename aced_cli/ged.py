@@ -9,7 +9,8 @@ unbiased estimator of the paper's eq. (4):
     g(a, a') = sum_d phi((a_d - a'_d)^2 + eps),  f(a) = -2 sum_d m(a_d),
     m(x) = E_{y~U[-1,1]} phi((x - y)^2),  const = n E_{y,y'~U[-1,1]} phi((y - y')^2).
 
-Everything here is float64 and vectorised over samples and states.
+Everything here is vectorised over samples and states, in float64 unless a ``dtype`` says
+otherwise (the agent computes in its networks' float32).
 """
 
 from __future__ import annotations
@@ -46,6 +47,12 @@ def erf(x: np.ndarray) -> np.ndarray:
     xc = np.clip(x, -6.0, 6.0)
     t = xc[..., None] * _ERF_NODES
     return (2.0 / math.sqrt(math.pi)) * xc * (np.exp(-t * t) @ _ERF_WEIGHTS)
+
+
+def _float(z) -> np.ndarray:
+    """z as a float array, keeping float32 as float32 (the agent's precision) and the rest float64."""
+    z = np.asarray(z)
+    return z if z.dtype in (np.float32, np.float64) else z.astype(np.float64)
 
 
 def _xlogx(x: np.ndarray) -> np.ndarray:
@@ -124,7 +131,9 @@ class PowerPhi(Phi):
 
     def G(self, t):
         p = 2.0 * self.k + 1.0
-        return np.sign(t) * np.power(np.abs(t), p) / p
+        abs_t = np.abs(t)
+        powered = abs_t * np.sqrt(abs_t) if self.k == 0.25 else np.power(abs_t, p)  # |t|^1.5 without pow
+        return np.sign(t) * powered / p
 
     def H(self, z):
         return np.power(z, self.k + 1.0) / (self.k + 1.0)
@@ -137,7 +146,7 @@ class LogPhi(Phi):
             return np.log(z)
 
     def deriv(self, z):
-        return 1.0 / np.asarray(z, dtype=np.float64)
+        return 1.0 / _float(z)
 
     def value_and_deriv(self, z):
         return np.log(z), 1.0 / z
@@ -155,10 +164,10 @@ class Log1pPhi(Phi):
     k: float
 
     def __call__(self, z):
-        return np.log1p(self.k * np.asarray(z, dtype=np.float64))
+        return np.log1p(self.k * _float(z))
 
     def deriv(self, z):
-        return self.k / (1.0 + self.k * np.asarray(z, dtype=np.float64))
+        return self.k / (1.0 + self.k * _float(z))
 
     def G(self, t):
         r = math.sqrt(self.k)
@@ -173,11 +182,11 @@ class FracPhi(Phi):
     k: float
 
     def __call__(self, z):
-        z = np.asarray(z, dtype=np.float64)
+        z = _float(z)
         return z / (z + self.k)
 
     def deriv(self, z):
-        return self.k / (np.asarray(z, dtype=np.float64) + self.k) ** 2
+        return self.k / (_float(z) + self.k) ** 2
 
     def G(self, t):
         r = math.sqrt(self.k)
@@ -192,10 +201,10 @@ class ExpPhi(Phi):
     k: float
 
     def __call__(self, z):
-        return -np.expm1(-self.k * np.asarray(z, dtype=np.float64))
+        return -np.expm1(-self.k * _float(z))
 
     def deriv(self, z):
-        return self.k * np.exp(-self.k * np.asarray(z, dtype=np.float64))
+        return self.k * np.exp(-self.k * _float(z))
 
     def G(self, t):
         r = math.sqrt(self.k)
@@ -240,13 +249,22 @@ def _pairs(n_samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return i, j, incidence
 
 
-def _check_actions(actions) -> np.ndarray:
-    a = np.asarray(actions, dtype=np.float64)
+def _check_actions(actions, dtype=np.float64) -> np.ndarray:
+    a = np.asarray(actions, dtype=dtype)
     if a.ndim != 3:
         raise ValueError(f"actions must have shape (N, B, n), got {a.shape}")
     if a.shape[0] < 2:
         raise ValueError(f"the sample-based regularizer needs N >= 2 samples per state (there is no pair), got N = {a.shape[0]}")
     return a
+
+
+def _sum_samples(x: np.ndarray, per_dim: bool = True) -> np.ndarray:
+    """Sum of (P or N, B, n) over the first and last axes (or (P, B) over the first): (B,).
+
+    Two single-axis sums, since one NumPy reduction over axes (0, 2) runs ~15x slower.
+    """
+    x = x.sum(axis=0)
+    return x.sum(axis=-1) if per_dim else x
 
 
 def _pair_term(a: np.ndarray, phi: Phi, per_dim: bool, need_grad: bool = True):
@@ -261,13 +279,15 @@ def _pair_term(a: np.ndarray, phi: Phi, per_dim: bool, need_grad: bool = True):
     z = diff * diff if per_dim else np.einsum("pbd,pbd->pb", diff, diff)
     z += EPS
     if not need_grad:
-        values = phi(z)
-        return scale * values.sum(axis=(0, 2) if per_dim else 0), None
+        return scale * _sum_samples(phi(z), per_dim), None
     values, derivs = phi.value_and_deriv(z)
-    value = scale * values.sum(axis=(0, 2) if per_dim else 0)
-    derivs *= 2.0 * scale
-    dpair = derivs * diff if per_dim else derivs[..., None] * diff
-    grad = np.tensordot(incidence, dpair, axes=1)
+    value = scale * _sum_samples(values, per_dim)
+    derivs *= 2.0 * scale  # d g / d a^i = phi'(z) 2 (a^i - a^j): in place, no temporaries
+    if per_dim:
+        derivs *= diff
+    else:
+        derivs = derivs[..., None] * diff
+    grad = (incidence.astype(a.dtype, copy=False) @ derivs.reshape(derivs.shape[0], -1)).reshape(a.shape)
     return value, grad
 
 
@@ -282,23 +302,26 @@ def regularizer_value_and_grad(
     n_uniform: int = 16,
     rng: np.random.Generator | None = None,
     need_grad: bool = True,
+    dtype=np.float64,
 ) -> tuple[np.ndarray, np.ndarray | None]:
     """Unbiased estimate of F = -d~_phi^2(q, u) per state and its gradient.
 
     actions: (N, B, n) samples in [-1, 1], N >= 2 per state.
-    Returns values (B,) and grads (N, B, n) = dF^/d actions, both float64.
+    Returns values (B,) and grads (N, B, n) = dF^/d actions, in ``dtype``.
     ``per_dim=False`` gives the joint form -d_phi^2(q, u) instead, whose uniform
     term E_{a'~u} phi(||a - a'||^2) is estimated from ``n_uniform`` uniform draws
     per state taken from ``rng`` (required then). ``need_grad=False`` skips the
-    gradient (returned as None), e.g. for the critic target.
+    gradient (returned as None), e.g. for the critic target. ``dtype`` is the precision
+    of the computation: float64 by default; the agent passes its networks' float32,
+    which halves the cost of the O(N^2) pair term at N = 32.
     """
-    a = _check_actions(actions)
+    a = _check_actions(actions, dtype)
     phi = get_phi(phi)
     n_samples, batch, n_dim = a.shape
     value, grad = _pair_term(a, phi, per_dim, need_grad)
     if per_dim:
         ac = np.clip(a, -ACTION_CLIP, ACTION_CLIP)
-        value += (-2.0 / n_samples) * phi.uniform_mean(ac).sum(axis=(0, 2))
+        value += (-2.0 / n_samples) * _sum_samples(phi.uniform_mean(ac))
         if need_grad:
             grad += (-2.0 / n_samples) * phi.uniform_mean_deriv(ac)
         value += n_dim * phi.uniform_pair_mean()
@@ -318,32 +341,32 @@ def regularizer_value_and_grad(
 
 
 def internal_energy_value_and_grad(actions: np.ndarray, phi: str | Phi, per_dim: bool = True,
-                                   need_grad: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
+                                   need_grad: bool = True, dtype=np.float64) -> tuple[np.ndarray, np.ndarray | None]:
     """The pair term alone, E_{a,a'~q} g(a, a') ("internal energy", paper Sec. 5.3).
 
     actions: (N, B, n). Returns values (B,), grads (N, B, n) (None if not need_grad).
     """
-    return _pair_term(_check_actions(actions), get_phi(phi), per_dim, need_grad)
+    return _pair_term(_check_actions(actions, dtype), get_phi(phi), per_dim, need_grad)
 
 
-def gmd_value_and_grad(actions: np.ndarray, per_dim: bool = True) -> tuple[np.ndarray, np.ndarray]:
+def gmd_value_and_grad(actions: np.ndarray, per_dim: bool = True, dtype=np.float64) -> tuple[np.ndarray, np.ndarray]:
     """Gini mean difference E|a - a'| (paper Sec. 3.5): sum_d |a_d - a'_d|, or ||a - a'|| jointly.
 
     actions: (N, B, n). Returns values (B,), grads (N, B, n); the subgradient at a tie is 0.
     """
-    a = _check_actions(actions)
+    a = _check_actions(actions, dtype)
     n_samples = a.shape[0]
     i, j, incidence = _pairs(n_samples)
     diff = a[i] - a[j]
     scale = 2.0 / (n_samples * (n_samples - 1))
     if per_dim:
-        value = scale * np.abs(diff).sum(axis=(0, 2))
+        value = scale * _sum_samples(np.abs(diff))
         dpair = scale * np.sign(diff)
     else:
         norm = np.sqrt(np.einsum("pbd,pbd->pb", diff, diff))
         value = scale * norm.sum(axis=0)
         dpair = scale * diff / np.where(norm > 0, norm, 1.0)[..., None]
-    return value, np.tensordot(incidence, dpair, axes=1)
+    return value, (incidence.astype(a.dtype, copy=False) @ dpair.reshape(dpair.shape[0], -1)).reshape(a.shape)
 
 
 @lru_cache(maxsize=None)

@@ -70,21 +70,22 @@ def dense_forward(W: np.ndarray, b: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 
 def dense_backward(
-    W: np.ndarray, x: np.ndarray, dy: np.ndarray, param_grads: bool = True
-) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    W: np.ndarray, x: np.ndarray, dy: np.ndarray, param_grads: bool = True, input_grad: bool = True
+) -> tuple[np.ndarray | None, np.ndarray | None, np.ndarray | None]:
     """Gradients of y = x W + b: returns (dx, dW, db).
 
     dx has the shape of x: an input shared by the members of an ensemble gets the
-    sum of their contributions. ``param_grads=False`` skips dW and db (two of the
-    three matmuls) when only the input gradient is wanted.
+    sum of their contributions. ``param_grads=False`` skips dW and db, and
+    ``input_grad=False`` skips dx (each is one matmul), returning None in their place.
     """
-    dx = _times_transpose(dy, W)
-    if dx.ndim > x.ndim:  # input broadcast over the ensemble
-        dx = dx.sum(axis=0)
-    if not param_grads:
-        return dx, None, None
-    dW = np.matmul(np.swapaxes(x, -1, -2), dy)
-    db = dy.sum(axis=-2, keepdims=W.ndim == 3)
+    dx = dW = db = None
+    if input_grad:
+        dx = _times_transpose(dy, W)
+        if dx.ndim > x.ndim:  # input broadcast over the ensemble
+            dx = dx.sum(axis=0)
+    if param_grads:
+        dW = np.matmul(np.swapaxes(x, -1, -2), dy)
+        db = dy.sum(axis=-2, keepdims=W.ndim == 3)
     return dx, dW, db
 
 
@@ -120,16 +121,18 @@ def forward(params: Params, x: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]
 
 
 def backward(
-    params: Params, cache: list[np.ndarray], dy: np.ndarray, param_grads: bool = True
-) -> tuple[np.ndarray, Params]:
+    params: Params, cache: list[np.ndarray], dy: np.ndarray, param_grads: bool = True, input_grad: bool = True
+) -> tuple[np.ndarray | None, Params]:
     """Backpropagate dL/dy: returns (dL/dx, {name: dL/dparam}).
 
-    With ``param_grads=False`` the dict is empty and only dx is computed.
+    With ``param_grads=False`` the dict is empty and only dx is computed; with
+    ``input_grad=False`` dx is None and the first layer's input matmul is skipped
+    (a critic's own update needs no gradient w.r.t. its input).
     """
     grads: Params = {}
     d = dy
     for i in reversed(range(num_layers(params))):
-        d, dW, db = dense_backward(params[f"W{i}"], cache[i], d, param_grads)
+        d, dW, db = dense_backward(params[f"W{i}"], cache[i], d, param_grads, input_grad=i > 0 or input_grad)
         if param_grads:
             grads[f"W{i}"], grads[f"b{i}"] = dW, db
         if i > 0:

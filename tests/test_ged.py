@@ -609,3 +609,19 @@ def test_F_increases_as_tanh_gaussian_spreads(name):
         ses.append(s)
     for k in range(3):
         assert means[k] < means[k + 1], means
+
+
+@pytest.mark.parametrize("name", ["power-0.25", "log", "frac-1"])
+def test_float32_computation_agrees_with_float64(name):
+    """The agent computes the regularizer in float32: same values and gradients to float32 precision."""
+    a = np.tanh(np.random.default_rng(3).normal(scale=0.6, size=(32, 64, 3)))
+    a[1] = a[0]  # exact ties, as a Dirac mixture produces
+    v64, g64 = ged.regularizer_value_and_grad(a, name)
+    v32, g32 = ged.regularizer_value_and_grad(a.astype(np.float32), name, dtype=np.float32)
+    assert v32.dtype == np.float32 and g32.dtype == np.float32
+    np.testing.assert_allclose(v32, v64, rtol=2e-5, atol=2e-5)
+    np.testing.assert_allclose(g32, g64, rtol=1e-3, atol=1e-3 * np.abs(g64).max())
+    vi32, gi32 = ged.internal_energy_value_and_grad(a, name, dtype=np.float32)
+    np.testing.assert_allclose(vi32, ged.internal_energy_value_and_grad(a, name)[0], rtol=2e-5)
+    vg32, gg32 = ged.gmd_value_and_grad(a, dtype=np.float32)
+    np.testing.assert_allclose(vg32, ged.gmd_value_and_grad(a)[0], rtol=2e-5)

@@ -483,3 +483,39 @@ def test_flatten_unflatten_nested_prefixes():
     # "actor/" must not capture "actor_opt/..."
     assert sorted(nn.unflatten("actor", flat)) == sorted(params)
     assert nn.unflatten("critic", flat) == {}
+
+
+@pytest.mark.parametrize("sizes", [(4, 6, 1), (3, 5, 4, 2)])
+def test_backward_input_selected_matches_the_masked_full_backward(sizes):
+    """One member per row: the same dx as a full backward whose other member gets a zero gradient."""
+    rng = np.random.default_rng(11)
+    params = nn.init_mlp(rng, sizes, ensemble=2, dtype=np.float64)
+    x = rng.normal(size=(9, sizes[0]))
+    _, cache = nn.forward(params, x)
+    member = rng.integers(2, size=9)
+    member[:2] = [0, 1]  # both members in use
+    dy = rng.normal(size=(9, sizes[-1]))
+    dy_full = np.zeros((2, 9, sizes[-1]))
+    dy_full[member, np.arange(9)] = dy
+    expected, _ = nn.backward(params, cache, dy_full, param_grads=False)
+    np.testing.assert_allclose(nn.backward_input_selected(params, cache, member, dy), expected, rtol=1e-12, atol=1e-14)
+    # and against finite differences of sum(dy * y[member, row])
+    def loss(xv):
+        y, _ = nn.forward(params, xv)
+        return float(np.sum(dy * y[member, np.arange(9)]))
+    np.testing.assert_allclose(nn.backward_input_selected(params, cache, member, dy), numerical_grad(loss, x),
+                               rtol=1e-6, atol=1e-8)
+
+
+def test_backward_without_input_grad_skips_dx_only():
+    rng = np.random.default_rng(12)
+    params = nn.init_mlp(rng, (3, 5, 2), ensemble=2, dtype=np.float64)
+    x = rng.normal(size=(4, 3))
+    y, cache = nn.forward(params, x)
+    dy = rng.normal(size=y.shape)
+    dx, grads = nn.backward(params, cache, dy)
+    none, grads_no_dx = nn.backward(params, cache, dy, input_grad=False)
+    assert none is None and dx.shape == x.shape
+    assert grads.keys() == grads_no_dx.keys()
+    for k in grads:
+        np.testing.assert_array_equal(grads[k], grads_no_dx[k])
