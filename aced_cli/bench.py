@@ -51,19 +51,30 @@ def make_agent(config: TrainConfig, obs_dim: int, act_dim: int, seed: int = 0):
     return agent, batches, rng
 
 
-def updates_per_second(config: TrainConfig, obs_dim: int, act_dim: int, updates: int = 40,
-                       repeats: int = 3) -> float:
-    """The median over ``repeats`` timings of ``updates`` updates on synthetic minibatches."""
-    agent, batches, rng = make_agent(config, obs_dim, act_dim)
-    for i in range(5):  # warm caches and the allocator
-        agent.update(batches[i % 4], rng)
-    rates = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        for i in range(updates):
+def update_rates(configs: dict[str, TrainConfig], obs_dim: int, act_dim: int, updates: int = 20,
+                 rounds: int = 5) -> dict[str, float]:
+    """Updates/s of each config: the median over ``rounds`` of timing ``updates`` updates.
+
+    The configs take turns within every round, so a slow spell of a shared machine
+    falls on all of them alike and the ratios between them stay meaningful.
+    """
+    setups = {label: make_agent(config, obs_dim, act_dim) for label, config in configs.items()}
+    for agent, batches, rng in setups.values():
+        for i in range(3):  # warm caches and the allocator
             agent.update(batches[i % 4], rng)
-        rates.append(updates / (time.perf_counter() - t0))
-    return float(np.median(rates))
+    rates: dict[str, list[float]] = {label: [] for label in configs}
+    for _ in range(rounds):
+        for label, (agent, batches, rng) in setups.items():
+            t0 = time.perf_counter()
+            for i in range(updates):
+                agent.update(batches[i % 4], rng)
+            rates[label].append(updates / (time.perf_counter() - t0))
+    return {label: float(np.median(r)) for label, r in rates.items()}
+
+
+def updates_per_second(config: TrainConfig, obs_dim: int, act_dim: int, updates: int = 20, rounds: int = 5) -> float:
+    """Updates/s of one config (see ``update_rates``)."""
+    return update_rates({"config": config}, obs_dim, act_dim, updates, rounds)["config"]
 
 
 # ---------------------------------------------------------------------------
@@ -172,7 +183,7 @@ def peak_rss_of_run(env_id: str, steps: int, warmup: int, buffer_size: int = 1_0
 
 
 def run(env_id: str = "Hopper-v4", steps: int = 2000, warmup: int = 2000, threads: int = 0,
-        updates: int = 40, memory: bool = True, progress=None) -> dict:
+        updates: int = 20, memory: bool = True, progress=None) -> dict:
     """All the figures of ``aced bench``; ``progress(label)`` is told what is being measured."""
     from .envs import make_env, space_signature
     from .runtime import get_blas_threads, set_blas_threads
@@ -182,11 +193,10 @@ def run(env_id: str = "Hopper-v4", steps: int = 2000, warmup: int = 2000, thread
     spaces = space_signature(make_env(env_id))
     obs_dim, act_dim = spaces["obs_dim"], spaces["act_dim"]
     say = progress or (lambda label: None)
-    results = {"env": env_id, "obs_dim": obs_dim, "act_dim": act_dim, "blas_threads": get_blas_threads(),
-               "updates": {}}
-    for label, overrides in VARIANTS:
-        say(f"updates/s: {label}")
-        results["updates"][label] = updates_per_second(replace(TrainConfig(), **overrides), obs_dim, act_dim, updates)
+    results = {"env": env_id, "obs_dim": obs_dim, "act_dim": act_dim, "blas_threads": get_blas_threads()}
+    say(f"updates/s of {len(VARIANTS)} variants, taking turns")
+    configs = {label: replace(TrainConfig(), **overrides) for label, overrides in VARIANTS}
+    results["updates"] = update_rates(configs, obs_dim, act_dim, updates)
     say("matmul ceiling of the default update")
     ceiling = matmul_ceiling(TrainConfig(), obs_dim, act_dim)
     ceiling["updates_per_s"] = 1.0 / ceiling["seconds"]
@@ -212,24 +222,24 @@ def table(results: dict):
 
     t = Table(title=f"aced bench: {results['env']} ({results['obs_dim']} obs, {results['act_dim']} actions), "
                     f"BLAS threads {results['blas_threads']}")
-    t.add_column("what")
+    t.add_column("what", no_wrap=True)
     t.add_column("rate", justify="right")
     t.add_column("vs SAC sg", justify="right")
     t.add_column("vs ceiling", justify="right")
     ratios = results["ratios"]
     for label, rate in results["updates"].items():
-        t.add_row(f"updates/s, {label}", f"{rate:.1f}", f"{ratios['vs_sac'][label]:.2f}x",
+        t.add_row(f"updates/s {label}", f"{rate:.1f}", f"{ratios['vs_sac'][label]:.2f}x",
                   f"{ratios['vs_ceiling'][label]:.0%}")
     c = results["ceiling"]
-    t.add_row("matmul ceiling (default update)", f"{c['updates_per_s']:.1f}", "",
-              f"{c['seconds'] * 1e3:.2f} ms, {c['matmuls']} matmuls, {c['gflop']:.2f} GFLOP")
+    t.add_row("matmul ceiling, default update", f"{c['updates_per_s']:.1f}", "",
+              f"{c['seconds'] * 1e3:.2f} ms, {c['gflop']:.2f} GFLOP")
     loop = results["loop"]
-    t.add_row(f"env steps/s, training loop (default, after {loop['warmup']} warm-up)", f"{loop['steps_per_s']:.1f}",
+    t.add_row("env steps/s, default training loop", f"{loop['steps_per_s']:.1f}",
               "", f"{ratios['loop_vs_ceiling']:.0%}")
     if "memory" in results:
         m = results["memory"]
-        t.add_row(f"peak RSS, {m['steps']}-step run, 1M-capacity buffer", f"{m['peak_rss_mib']:.0f} MiB", "",
-                  f"buffer at capacity {m['buffer_full_mib']:.0f} MiB")
-    t.add_row("N=32 cost / N=2 cost (sg)", f"{ratios['n32_vs_n2']:.2f}x", "", "")
-    t.add_row("N=32 --n-q 2 cost / N=2 cost (sg)", f"{ratios['n32_nq2_vs_n2']:.2f}x", "", "")
+        t.add_row(f"peak RSS, {m['steps']}-step run, 1M buffer", f"{m['peak_rss_mib']:.0f} MiB", "",
+                  f"full buffer {m['buffer_full_mib']:.0f} MiB")
+    t.add_row("cost N=32 / N=2 (sg)", f"{ratios['n32_vs_n2']:.2f}x", "", "")
+    t.add_row("cost N=32 --n-q 2 / N=2 (sg)", f"{ratios['n32_nq2_vs_n2']:.2f}x", "", "")
     return t

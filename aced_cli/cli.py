@@ -202,7 +202,7 @@ def bench(
     env: str = typer.Option("Hopper-v4", help="environment of the training-loop and memory figures"),
     steps: int = typer.Option(2000, help="env steps timed in the training loop, after 2000 warm-up steps"),
     threads: int = typer.Option(0, help="BLAS threads (0: the library's default)"),
-    updates: int = typer.Option(40, help="updates timed per variant (median of 3 timings)"),
+    updates: int = typer.Option(20, help="updates timed per variant and round (5 rounds, median)"),
     memory: bool = typer.Option(True, "--memory/--no-memory", help="also measure the peak RSS of a run"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object instead of a table"),
 ):
