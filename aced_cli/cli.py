@@ -230,7 +230,10 @@ def main(argv: list[str] | None = None) -> int:
     from .trainer import RunError, TrainingDiverged, TrainingInterrupted
 
     try:
-        app(args=argv, prog_name="aced", standalone_mode=False)
+        # standalone: Typer/Click print their own usage errors (unknown option, bad type) and exit 2
+        app(args=argv, prog_name="aced")
+    except SystemExit as exc:
+        return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
     except (UserError, RunError, EnvError, CheckpointError) as exc:
         print(f"aced: error: {exc}", file=sys.stderr)
         return 2
@@ -240,22 +243,10 @@ def main(argv: list[str] | None = None) -> int:
     except TrainingDiverged as exc:
         print(f"aced: error: {exc}", file=sys.stderr)
         return 3
-    except typer.Exit as exc:
-        return exc.exit_code
     except KeyboardInterrupt:
         print("aced: interrupted", file=sys.stderr)
         return 130
-    except Exception as exc:  # Click's own usage errors
-        import click
-
-        if isinstance(exc, click.exceptions.ClickException):
-            exc.show()
-            return exc.exit_code
-        if isinstance(exc, click.exceptions.Abort):
-            return 130
-        raise
     return 0
-
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())

@@ -166,3 +166,11 @@ def test_out_holding_a_run_is_refused_unless_force(tmp_path, capsys):
 def test_python_dash_m_runs_the_cli():
     proc = subprocess.run([sys.executable, "-m", "aced_cli", "--help"], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0 and "train" in proc.stdout and "eval" in proc.stdout
+
+
+@pytest.mark.parametrize("argv", [["train", "--steps", "abc"], ["nosuch"], ["eval"], ["train", "--no-such-flag"]])
+def test_usage_errors_exit_2_without_a_traceback(argv, capsys):
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    assert "Traceback" not in captured.err + captured.out
+    assert "Error" in captured.err + captured.out
