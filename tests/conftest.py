@@ -41,3 +41,47 @@ def numerical_grad(f, x: np.ndarray, h: float = 1e-6) -> np.ndarray:
         xm[idx] -= h
         grad[idx] = (float(f(xp)) - float(f(xm))) / (2.0 * h)
     return grad
+
+
+def fd_param_grads(loss, params: dict, h: float = 1e-6) -> dict:
+    """Central differences of the scalar ``loss()`` w.r.t. every entry of every array of
+    ``params``, perturbed in place one entry at a time and restored exactly."""
+    grads = {}
+    for name, p in params.items():
+        g = np.zeros(p.shape, dtype=np.float64)
+        for idx in np.ndindex(p.shape):
+            orig = p[idx]
+            p[idx] = orig + h
+            up = float(loss())
+            p[idx] = orig - h
+            down = float(loss())
+            p[idx] = orig
+            g[idx] = (up - down) / (2.0 * h)
+        grads[name] = g
+    return grads
+
+
+def assert_grads_close(analytic: dict, numeric: dict, rtol=1e-5, atol=1e-7):
+    assert analytic.keys() == numeric.keys()
+    for k in numeric:
+        assert np.shape(analytic[k]) == numeric[k].shape, k
+        np.testing.assert_allclose(analytic[k], numeric[k], rtol=rtol, atol=atol, err_msg=f"gradient of {k}")
+
+
+# Independent references for power-K and log, written out from DESIGN Sec. 1
+
+
+def ref_phi(name, z):
+    if name == "log":
+        return np.log(z)
+    return np.asarray(z, dtype=float) ** float(name.split("-")[1])
+
+
+def ref_m(name, x):
+    """m(x) = E_{y~U[-1,1]} phi((x-y)^2) in closed form."""
+    x = np.asarray(x, dtype=float)
+    if name == "log":
+        xlx = lambda t: np.where(t > 0, t * np.log(np.where(t > 0, t, 1.0)), 0.0)  # noqa: E731
+        return xlx(1 + x) + xlx(1 - x) - 2.0
+    k = float(name.split("-")[1])
+    return ((1 + x) ** (2 * k + 1) + (1 - x) ** (2 * k + 1)) / (2 * (2 * k + 1))

@@ -16,6 +16,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from conftest import assert_grads_close, fd_param_grads
 from aced_cli import actors, nn
 
 HIDDEN = (5, 4)
@@ -23,34 +24,7 @@ FD_SETTINGS = settings(max_examples=15, deadline=None, derandomize=True, databas
 
 
 # ---------------------------------------------------------------------------
-# Helpers (kept here: conftest.py belongs to another suite)
-
-
-def fd_param_grads(loss, params: dict, h: float = 1e-6) -> dict:
-    """Central differences of the scalar ``loss(params)`` w.r.t. every entry of every array.
-
-    The arrays are perturbed in place and restored exactly afterwards.
-    """
-    grads = {}
-    for name, p in params.items():
-        g = np.zeros(p.shape, dtype=np.float64)
-        for idx in np.ndindex(p.shape):
-            orig = p[idx]
-            p[idx] = orig + h
-            up = float(loss(params))
-            p[idx] = orig - h
-            down = float(loss(params))
-            p[idx] = orig
-            g[idx] = (up - down) / (2.0 * h)
-        grads[name] = g
-    return grads
-
-
-def assert_grads_close(analytic: dict, numeric: dict, rtol=1e-5, atol=1e-7):
-    assert analytic.keys() == numeric.keys()
-    for k in numeric:
-        assert np.shape(analytic[k]) == numeric[k].shape, k
-        np.testing.assert_allclose(analytic[k], numeric[k], rtol=rtol, atol=atol, err_msg=f"gradient of {k}")
+# Helpers
 
 
 def make(policy, obs_dim, act_dim):
@@ -109,7 +83,7 @@ def test_backward_matches_finite_differences(policy, shape):
     a, cache = actor.sample(params, obs, n_samples, np.random.default_rng(sample_seed))
     assert a.shape == (n_samples, batch, act_dim)
     analytic = actor.backward(params, cache, W)
-    numeric = fd_param_grads(loss, params)
+    numeric = fd_param_grads(lambda: loss(params), params)
     assert_grads_close(analytic, numeric)
     # the check is not vacuous: the sampled path does depend on the parameters
     assert max(np.abs(g).max() for g in numeric.values()) > 1e-3
@@ -130,7 +104,7 @@ def test_dm_backward_accumulates_samples_that_pick_the_same_atom():
 
     a, cache = actor.sample(params, obs, n_samples, np.random.default_rng(11))
     analytic = actor.backward(params, cache, W)
-    assert_grads_close(analytic, fd_param_grads(loss, params))
+    assert_grads_close(analytic, fd_param_grads(lambda: loss(params), params))
 
     # Hand-computed gradient of the output bias: each atom value is matched to its
     # samples by value; every sample that picked it contributes W (1 - a^2).
@@ -185,7 +159,7 @@ def test_sg_backward_with_d_logp_matches_finite_differences(seed, n_samples, bat
 
     a, cache = actor.sample(params, obs, n_samples, np.random.default_rng(7))
     analytic = actor.backward(params, cache, W, V)
-    assert_grads_close(analytic, fd_param_grads(loss, params))
+    assert_grads_close(analytic, fd_param_grads(lambda: loss(params), params))
 
 
 @pytest.mark.parametrize("raw", [60.0, -60.0])
@@ -206,7 +180,7 @@ def test_sg_log_std_clip_passes_no_gradient_outside_its_range(raw):
 
     a, cache = actor.sample(params, obs, 3, np.random.default_rng(9))
     analytic = actor.backward(params, cache, W, V)
-    numeric = fd_param_grads(loss, params)
+    numeric = fd_param_grads(lambda: loss(params), params)
     assert_grads_close(analytic, numeric)
     assert analytic[last][act_dim + 0] == 0.0  # the clipped head
     assert abs(analytic[last][act_dim + 1]) > 1e-6  # the unclipped head still learns

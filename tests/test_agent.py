@@ -14,6 +14,7 @@ import math
 import numpy as np
 import pytest
 
+from conftest import assert_grads_close, fd_param_grads
 from aced_cli import actors, ged, nn
 from aced_cli.agent import Agent
 from aced_cli.buffer import Batch
@@ -25,31 +26,6 @@ ALPHA = 0.7
 
 # ---------------------------------------------------------------------------
 # Helpers (kept here: conftest.py belongs to another suite)
-
-
-def fd_param_grads(loss, params: dict, h: float = 1e-6) -> dict:
-    """Central differences of the scalar ``loss()`` w.r.t. every entry of the arrays of
-    ``params``, perturbed in place (and restored exactly) one entry at a time."""
-    grads = {}
-    for name, p in params.items():
-        g = np.zeros(p.shape, dtype=np.float64)
-        for idx in np.ndindex(p.shape):
-            orig = p[idx]
-            p[idx] = orig + h
-            up = float(loss())
-            p[idx] = orig - h
-            down = float(loss())
-            p[idx] = orig
-            g[idx] = (up - down) / (2.0 * h)
-        grads[name] = g
-    return grads
-
-
-def assert_grads_close(analytic: dict, numeric: dict, rtol=1e-5, atol=1e-7):
-    assert analytic.keys() == numeric.keys()
-    for k in numeric:
-        assert np.shape(analytic[k]) == numeric[k].shape, k
-        np.testing.assert_allclose(analytic[k], numeric[k], rtol=rtol, atol=atol, err_msg=f"gradient of {k}")
 
 
 def make_agent(seed=0, obs_dim=OBS_DIM, act_dim=ACT_DIM, **cfg) -> Agent:

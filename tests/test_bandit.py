@@ -22,6 +22,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from conftest import ref_m, ref_phi
 from aced_cli import bandit, ged
 from aced_cli.cli import bandit as bandit_command
 from aced_cli.cli import main
@@ -33,22 +34,6 @@ SMALL = settings(max_examples=25, deadline=None, derandomize=True, database=None
 
 # ---------------------------------------------------------------------------
 # Independent references: the kernel, m and C written out (DESIGN Sec. 1)
-
-
-def ref_phi(name, z):
-    if name == "log":
-        return np.log(z)
-    return np.asarray(z, dtype=float) ** float(name.split("-")[1])
-
-
-def ref_m(name, x):
-    """m(x) = E_{y~U[-1,1]} phi((x-y)^2) in closed form."""
-    x = np.asarray(x, dtype=float)
-    if name == "log":
-        xlx = lambda t: np.where(t > 0, t * np.log(np.where(t > 0, t, 1.0)), 0.0)  # noqa: E731
-        return xlx(1 + x) + xlx(1 - x) - 2.0
-    k = float(name.split("-")[1])
-    return ((1 + x) ** (2 * k + 1) + (1 - x) ** (2 * k + 1)) / (2 * (2 * k + 1))
 
 
 def ref_C(name):

@@ -15,26 +15,11 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
+from conftest import ref_m, ref_phi
 from aced_cli import bandit
 
 EPS = 1e-6
 THEOREMS = settings(max_examples=20, deadline=None, derandomize=True, database=None)
-
-
-def ref_phi(name, z):
-    if name == "log":
-        return np.log(z)
-    return np.asarray(z, dtype=float) ** float(name.split("-")[1])
-
-
-def ref_m(name, x):
-    """m(x) = E_{y~U[-1,1]} phi((x-y)^2) (DESIGN Sec. 1)."""
-    x = np.asarray(x, dtype=float)
-    if name == "log":
-        xlx = lambda t: np.where(t > 0, t * np.log(np.where(t > 0, t, 1.0)), 0.0)  # noqa: E731
-        return xlx(1 + x) + xlx(1 - x) - 2.0
-    k = float(name.split("-")[1])
-    return ((1 + x) ** (2 * k + 1) + (1 - x) ** (2 * k + 1)) / (2 * (2 * k + 1))
 
 
 def bumps(centres, heights, width):
