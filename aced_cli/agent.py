@@ -43,7 +43,8 @@ class Agent:
             return None
         if cfg.reg == "entropy":
             return -float(self.act_dim)
-        return ged.target_value(self.phi or "power-0.5", self.act_dim, cfg.target_std, reg=cfg.reg)
+        phi = self.phi or "power-0.5"  # gmd has no phi: its target ignores it
+        return ged.target_value(phi, self.act_dim, cfg.target_std, reg=cfg.reg)
 
     @property
     def alpha(self) -> float:
