@@ -317,6 +317,7 @@ class Trainer:
         self.evaluations: list[dict] = []
         self.metrics: dict[str, float] = {}
         self.elapsed_before = 0.0  # seconds spent in earlier sessions of a resumed run
+        self.saved_step = None  # the step of the last checkpoint.npz written
         # the first reset of each env is seeded from the run's Generator; later ones continue the env's own RNG
         self.env.reset(seed=int(self.rng.integers(2**31)))
         if self.eval_env is not None:
@@ -339,16 +340,17 @@ class Trainer:
                  "saved_at": time.strftime("%Y-%m-%dT%H:%M:%S")}
         return checkpoint.checkpoint_meta(self.config, self.spaces, self.step, trainer=state, **extra)
 
-    def save(self, with_buffer: bool = True) -> None:
-        """checkpoint.npz (+ buffer.npz): the buffer first, so the checkpoint is the commit point."""
+    def save(self) -> None:
+        """buffer.npz then checkpoint.npz (the commit point); once per step at most."""
+        if self.saved_step == self.step:  # e.g. the final save right after an evaluation's
+            return
         bad = _finite_or_name(self.agent)
         if bad is not None:  # never overwrite a good checkpoint with a broken one
             raise TrainingDiverged(f"training diverged by step {self.step}: '{bad}' holds a non-finite value")
-        if with_buffer:
-            checkpoint.save_npz(self.run_dir / "buffer.npz", self.buffer.state_dict(),
-                                {"format": "aced-buffer", "format_version": checkpoint.FORMAT_VERSION,
-                                 "step": self.step})
+        checkpoint.save_npz(self.run_dir / "buffer.npz", self.buffer.state_dict(),
+                            {"format": "aced-buffer", "format_version": checkpoint.FORMAT_VERSION, "step": self.step})
         checkpoint.save_npz(self.run_dir / "checkpoint.npz", self.agent.state_dict(), self._meta())
+        self.saved_step = self.step
 
     def save_best(self) -> None:
         checkpoint.save_npz(self.run_dir / "best.npz", self.agent.state_dict(),
