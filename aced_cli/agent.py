@@ -186,14 +186,18 @@ class Agent:
 
     # -- state as plain arrays ------------------------------------------------
 
-    def state_dict(self) -> dict[str, np.ndarray]:
-        """A snapshot (copies) of every array of the agent, under flat names."""
-        copy = lambda params: {k: v.copy() for k, v in params.items()}  # noqa: E731
+    def parameters(self) -> dict[str, np.ndarray]:
+        """The live parameter arrays (actor, critics, targets, log alpha) under flat names."""
         out = {}
-        out.update(nn.flatten("actor", copy(self.actor_params)))
-        out.update(nn.flatten("qf", copy(self.qf_params)))
-        out.update(nn.flatten("qf_target", copy(self.qf_target_params)))
-        out["log_alpha"] = self.log_alpha["log_alpha"].copy()
+        out.update(nn.flatten("actor", self.actor_params))
+        out.update(nn.flatten("qf", self.qf_params))
+        out.update(nn.flatten("qf_target", self.qf_target_params))
+        out["log_alpha"] = self.log_alpha["log_alpha"]
+        return out
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """A snapshot (copies) of every array of the agent, optimizer states included, under flat names."""
+        out = {k: v.copy() for k, v in self.parameters().items()}
         for name in ("actor_opt", "qf_opt", "alpha_opt"):
             out.update(nn.flatten(name, getattr(self, name).state_dict()))
         return out

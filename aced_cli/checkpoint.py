@@ -141,7 +141,8 @@ class Policy:
     def env_id(self) -> str:
         return self.meta["config"]["env"]
 
-    def __call__(self, obs):
+    def normalized(self, obs):
+        """The actions in [-1, 1] (the agent's units), one (n,) or a batch (B, n)."""
         import numpy as np
 
         obs = np.asarray(obs, dtype=np.float32)
@@ -154,8 +155,10 @@ class Policy:
             a = self.actor.mode(self.params, batch)
         else:
             a = self.actor.sample(self.params, batch, 1, self.rng)[0][0]
-        a_env = self.scaler.to_env(a)
-        return a_env[0] if single else a_env
+        return a[0] if single else a
+
+    def __call__(self, obs):
+        return self.scaler.to_env(self.normalized(obs))
 
 
 def load_policy(path: str | Path, deterministic: bool = True, seed: int = 0) -> Policy:

@@ -119,8 +119,7 @@ def eval_(
         raise UserError(f"environment '{env_id}' has spaces {space_signature(gym_env)}, "
                         f"but the checkpoint was trained on {policy.spaces}")
     scaler = ActionScaler(gym_env.action_space.low, gym_env.action_space.high)
-    # the policy returns env units; evaluate() maps [-1, 1] actions, so hand it normalized ones
-    returns = evaluate(lambda o: scaler.from_env(policy(o)), gym_env, scaler, episodes, seed=seed)
+    returns = evaluate(policy.normalized, gym_env, scaler, episodes, seed=seed)
     result = {"env": env_id, "episodes": episodes, "mean_return": float(np.mean(returns)),
               "std_return": float(np.std(returns)), "returns": [float(r) for r in returns]}
     if as_json:

@@ -185,8 +185,8 @@ def settings_table(config: TrainConfig, extra: dict | None = None):
 # The run folder
 
 
-def prepare_run_dir(out: str | Path | None, config: TrainConfig, force: bool = False) -> Path:
-    run_dir = Path(out) if out is not None else default_run_dir(config)
+def prepare_run_dir(run_dir: Path, force: bool = False) -> Path:
+    """Make the run folder writable and empty of an earlier run (refused unless ``force``)."""
     if run_dir.exists() and not run_dir.is_dir():
         raise RunError(f"--out {run_dir} is a file, not a folder")
     if (run_dir / "config.json").exists() and not force:
@@ -238,7 +238,7 @@ class TrainingDiverged(Exception):
 
 def _finite_or_name(agent: Agent) -> str | None:
     """The name of the first parameter array holding a non-finite value, or None."""
-    for name, arr in agent.state_dict().items():
+    for name, arr in agent.parameters().items():  # live arrays: no copy just to look
         if not np.all(np.isfinite(arr)):
             return name
     return None
@@ -318,6 +318,7 @@ class Trainer:
         self.metrics: dict[str, float] = {}
         self.elapsed_before = 0.0  # seconds spent in earlier sessions of a resumed run
         self.saved_step = None  # the step of the last checkpoint.npz written
+        self.resumed_mid_episode = False  # set by resume(): the episode in flight was lost
         # the first reset of each env is seeded from the run's Generator; later ones continue the env's own RNG
         self.env.reset(seed=int(self.rng.integers(2**31)))
         if self.eval_env is not None:
@@ -414,20 +415,15 @@ class Trainer:
                      "alpha target": _fmt_target(agent.target), "run folder": str(self.run_dir)}
             if resumed:
                 extra["resumed at step"] = f"{self.step:,}" + (" (mid-episode: a fresh episode starts)"
-                                                              if getattr(self, "resumed_mid_episode", False) else "")
+                                                              if self.resumed_mid_episode else "")
             self.console.print(settings_table(cfg, extra))
         if not resumed:
             self.write_config()
-        progress_file = open(self.run_dir / "progress.csv", "a" if resumed else "w", newline="")
+        # the header and the rows the checkpoint knows of (on a resume, an eval logged after the
+        # checkpoint is dropped: the resumed run does it again)
+        _write_progress(self.run_dir / "progress.csv", self.evaluations)
+        progress_file = open(self.run_dir / "progress.csv", "a", newline="")
         progress_csv = csv.DictWriter(progress_file, fieldnames=PROGRESS_FIELDS)
-        if not resumed:
-            progress_csv.writeheader()
-        if resumed:
-            # rewrite the rows the checkpoint knows of (an eval after it may have been logged, then lost)
-            progress_file.close()
-            _write_progress(self.run_dir / "progress.csv", self.evaluations)
-            progress_file = open(self.run_dir / "progress.csv", "a", newline="")
-            progress_csv = csv.DictWriter(progress_file, fieldnames=PROGRESS_FIELDS)
         reporter = Reporter(self.console, cfg.steps, self.quiet)
         t_learning = learning_start_step = None
         self.t_start = time.perf_counter()
@@ -563,11 +559,11 @@ def train(config: TrainConfig | None = None, *, out: str | Path | None = None, f
     from rich.console import Console
 
     config = replace(config or TrainConfig(), **overrides)
-    validate(config)
-    console = console or Console()
-    make_env(config.env).close()  # a bad env id fails before the run folder is made
-    run_dir = prepare_run_dir(out, config, force)
-    return Trainer(config, run_dir, console, quiet, force).run(callback)
+    run_dir = Path(out) if out is not None else default_run_dir(config)
+    # the trainer checks the settings and makes the envs before the run folder is touched
+    trainer = Trainer(config, run_dir, console or Console(), quiet, force)
+    prepare_run_dir(run_dir, force)
+    return trainer.run(callback)
 
 
 def resume(run_dir: str | Path, *, steps: int | None = None, console=None, quiet: bool = False,

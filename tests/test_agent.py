@@ -153,15 +153,18 @@ ACTOR_CASES = [("dm", "ged"), ("sg", "ged"), ("gm", "ged"), ("nn", "ged"), ("dm"
                ("gm", "internal"), ("sg", "gmd"), ("gm", "gmd"), ("sg", "entropy"), ("dm", "none"), ("nn", "none")]
 
 
+def actor_objective(agent, obs, n_samples, seed):
+    """J_pi and its grads from fresh samples with a fixed seed (the same noise on every call)."""
+    a_pi, cache = agent.actor.sample(agent.actor_params, obs, n_samples, np.random.default_rng(seed))
+    f, dfa, dfl = agent.regularizer(a_pi, cache)
+    return agent.actor_loss_and_grads(obs, a_pi, cache, f, dfa, dfl, ALPHA), a_pi
+
+
 @pytest.mark.parametrize("policy,reg", ACTOR_CASES)
 def test_actor_loss_and_grads_match_finite_differences(policy, reg):
     agent = make_agent(1, policy=policy, reg=reg, n=3)
     obs = np.random.default_rng(5).normal(size=(2, OBS_DIM))
-
-    def objective():
-        a_pi, cache = agent.actor.sample(agent.actor_params, obs, 3, np.random.default_rng(42))
-        f, dfa, dfl = agent.regularizer(a_pi, cache)
-        return agent.actor_loss_and_grads(obs, a_pi, cache, f, dfa, dfl, ALPHA), a_pi
+    objective = lambda: actor_objective(agent, obs, 3, 42)  # noqa: E731
 
     (loss, grads), a_pi = objective()
 
@@ -183,11 +186,7 @@ def test_n_q_scores_a_subset_of_the_samples(policy, reg):
     """--n-q 2 of N = 4: the critics see the first 2 samples, the regularizer all 4."""
     agent = make_agent(4, policy=policy, reg=reg, n=4, n_q=2)
     obs = np.random.default_rng(6).normal(size=(3, OBS_DIM))
-
-    def objective():
-        a_pi, cache = agent.actor.sample(agent.actor_params, obs, 4, np.random.default_rng(9))
-        f, dfa, dfl = agent.regularizer(a_pi, cache)
-        return agent.actor_loss_and_grads(obs, a_pi, cache, f, dfa, dfl, ALPHA), a_pi
+    objective = lambda: actor_objective(agent, obs, 4, 9)  # noqa: E731
 
     (loss, grads), a_pi = objective()
     expected = -np.mean(q_min_ref(agent.qf_params, obs, a_pi[:2]).mean(axis=0)
