@@ -18,6 +18,7 @@ import numpy as np
 from .agent import Agent
 from .buffer import Batch
 from .config import TrainConfig
+from .runtime import flush_denormals, get_blas_threads, keep_freed_memory, set_blas_threads
 
 # (label, overrides of the paper's settings): the Table 4 analogue and the other architectures
 VARIANTS = [
@@ -42,8 +43,6 @@ def synthetic_batch(rng: np.random.Generator, batch: int, obs_dim: int, act_dim:
 
 
 def make_agent(config: TrainConfig, obs_dim: int, act_dim: int, seed: int = 0):
-    from .runtime import keep_freed_memory
-
     keep_freed_memory()  # as the trainer does
     rng = np.random.default_rng(seed)
     agent = Agent(config, obs_dim, act_dim, rng)
@@ -63,12 +62,13 @@ def update_rates(configs: dict[str, TrainConfig], obs_dim: int, act_dim: int, up
         for i in range(3):  # warm caches and the allocator
             agent.update(batches[i % 4], rng)
     rates: dict[str, list[float]] = {label: [] for label in configs}
-    for _ in range(rounds):
-        for label, (agent, batches, rng) in setups.items():
-            t0 = time.perf_counter()
-            for i in range(updates):
-                agent.update(batches[i % 4], rng)
-            rates[label].append(updates / (time.perf_counter() - t0))
+    with flush_denormals():  # as the trainer does
+        for _ in range(rounds):
+            for label, (agent, batches, rng) in setups.items():
+                t0 = time.perf_counter()
+                for i in range(updates):
+                    agent.update(batches[i % 4], rng)
+                rates[label].append(updates / (time.perf_counter() - t0))
     return {label: float(np.median(r)) for label, r in rates.items()}
 
 
@@ -186,7 +186,6 @@ def run(env_id: str = "Hopper-v4", steps: int = 2000, warmup: int = 2000, thread
         updates: int = 20, memory: bool = True, progress=None) -> dict:
     """All the figures of ``aced bench``; ``progress(label)`` is told what is being measured."""
     from .envs import make_env, space_signature
-    from .runtime import get_blas_threads, set_blas_threads
 
     if threads:
         set_blas_threads(threads)

@@ -2,12 +2,16 @@
 
 Environment variables only work before NumPy is imported; these call the libraries'
 own setters through ctypes (as threadpoolctl does for BLAS), without extra dependencies.
+The floating-point mode is set through the C library's fenv functions the same way.
 """
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
+import platform
 import re
+import sys
 
 _SETTERS = ("scipy_openblas_set_num_threads64_", "scipy_openblas_set_num_threads",
             "openblas_set_num_threads64_", "openblas_set_num_threads")
@@ -69,3 +73,49 @@ def keep_freed_memory(limit_bytes: int = 1 << 30) -> bool:
     mallopt.argtypes, mallopt.restype = [ctypes.c_int, ctypes.c_int], ctypes.c_int
     limit = min(int(limit_bytes), 2**31 - 1)
     return bool(mallopt(_M_MMAP_THRESHOLD, limit)) and bool(mallopt(_M_TRIM_THRESHOLD, limit))
+
+
+# Where the flush-to-zero bits live in the C library's fenv_t, by machine (Linux: glibc and
+# musl share these layouts): (index of the 32-bit word in fenv_t, bits to set, fenv_t words).
+# x86-64: MXCSR, the last word after the 28-byte x87 part; FTZ (bit 15) flushes subnormal
+# results to zero, DAZ (bit 6) reads subnormal inputs as zero. AArch64: FPCR's FZ (bit 24).
+_FTZ_BITS = {"x86_64": (7, 0x8040, 8), "aarch64": (0, 1 << 24, 2)}
+
+
+@contextlib.contextmanager
+def flush_denormals():
+    """Within the block, the calling thread computes with subnormal floats flushed to zero.
+
+    Adam's first moment of a weight whose gradient stays zero (a dead ReLU unit) decays
+    by 0.9 per step and spends about 150 steps in float32's subnormal range (below
+    1.2e-38) on its way to zero; the second moment does the same later. Subnormal
+    arithmetic is microcoded on x86, about 100 times slower: after 1,500 Hopper updates
+    one element in eight of the moments was subnormal and Adam took 4x as long. Flushing
+    them to zero changes nothing the training can see; PyTorch's ``set_flush_denormal``
+    and XLA on CPU do the same. Yields whether the mode could be set (Linux on x86-64 or
+    AArch64); the previous mode is restored on exit.
+    """
+    layout = _FTZ_BITS.get(platform.machine().lower()) if sys.platform.startswith("linux") else None
+    libc = None
+    if layout is not None:
+        try:
+            libc = ctypes.CDLL(None)
+            libc.fegetenv, libc.fesetenv  # noqa: B018  (both must exist)
+        except (OSError, AttributeError):
+            libc = None
+    if libc is None:
+        yield False
+        return
+    word, bits, size = layout
+    saved = (ctypes.c_uint32 * size)()
+    if libc.fegetenv(saved) != 0:
+        yield False
+        return
+    flushed = (ctypes.c_uint32 * size)(*saved)
+    flushed[word] |= bits
+    check = (ctypes.c_uint32 * size)()
+    ok = libc.fesetenv(flushed) == 0 and libc.fegetenv(check) == 0 and check[word] & bits == bits
+    try:
+        yield ok
+    finally:
+        libc.fesetenv(saved)

@@ -17,6 +17,7 @@ from .agent import Agent
 from .buffer import ReplayBuffer
 from .config import TrainConfig
 from .envs import ActionScaler, make_env, space_signature
+from .runtime import flush_denormals, keep_freed_memory, set_blas_threads
 
 PROGRESS_FIELDS = ("step", "time", "eval_return_mean", "eval_return_std", "train_return", "alpha",
                    "regularizer", "q_loss", "actor_loss", "steps_per_s")
@@ -287,7 +288,6 @@ class Trainer:
     """
 
     def __init__(self, config: TrainConfig, run_dir: Path, console, quiet: bool = False, force: bool = False):
-        from .runtime import keep_freed_memory, set_blas_threads
 
         validate(config)
         self.config, self.run_dir, self.console, self.quiet = config, Path(run_dir), console, quiet
@@ -430,7 +430,8 @@ class Trainer:
         start_step = self.step
         stop_reason = None
         try:
-            with _Signals() as signals:
+            # flush_denormals: subnormal Adam moments would make each update up to 10% slower
+            with _Signals() as signals, flush_denormals():
                 while self.step < cfg.steps:
                     self.step += 1
                     step = self.step

@@ -1,0 +1,64 @@
+"""Process-level speed settings: the flush-to-zero mode and the BLAS thread setter."""
+
+import platform
+import sys
+
+import numpy as np
+import pytest
+
+from aced_cli import nn
+from aced_cli.runtime import flush_denormals, get_blas_threads, set_blas_threads
+
+SUBNORMAL = np.float32(1e-39)  # below float32's smallest normal, 1.18e-38
+SUPPORTED = sys.platform.startswith("linux") and platform.machine().lower() in ("x86_64", "aarch64")
+
+
+def test_flush_denormals_zeroes_subnormals_inside_and_restores_the_mode():
+    x = np.full(8, SUBNORMAL)
+    normal = np.float32(1e-30) * np.float32(1e-5)
+    assert np.all(x * np.float32(1.0) == SUBNORMAL)
+    with flush_denormals() as on:
+        assert on == SUPPORTED
+        if on:
+            assert np.all(x * np.float32(1.0) == 0.0)  # a subnormal input reads as zero
+            assert np.float32(1e-30) * np.float32(1e-10) == 0.0  # a subnormal result is flushed
+            assert np.float32(1e-30) * np.float32(1e-5) == normal  # normal numbers untouched
+    assert np.all(x * np.float32(1.0) == SUBNORMAL)
+    assert np.float32(1e-30) * np.float32(1e-10) == np.float32(1e-40)
+
+
+def test_flush_denormals_restores_the_mode_after_an_exception():
+    with pytest.raises(RuntimeError):
+        with flush_denormals():
+            raise RuntimeError("boom")
+    assert np.float32(1e-30) * np.float32(1e-10) == np.float32(1e-40)
+
+
+@pytest.mark.skipif(not SUPPORTED, reason="flush-to-zero is set on Linux x86-64 and AArch64 only")
+def test_adam_moments_of_a_dead_unit_reach_zero_instead_of_lingering_subnormal():
+    """A zero gradient makes m decay by 0.9 per step: flushed, it never enters the subnormal range."""
+    params = {"w": np.ones(4, np.float32)}
+    opt = nn.Adam(params)
+    opt.step(params, {"w": np.full(4, 1e-3, np.float32)})
+    zero = {"w": np.zeros(4, np.float32)}
+    with flush_denormals():
+        for _ in range(900):
+            opt.step(params, zero)
+    m = opt.m["w"]
+    assert np.all((m == 0) | (np.abs(m) >= np.finfo(np.float32).tiny))
+    plain = nn.Adam(params)
+    plain.step(params, {"w": np.full(4, 1e-3, np.float32)})
+    for _ in range(900):
+        plain.step(params, zero)
+    assert np.all((plain.m["w"] != 0) & (np.abs(plain.m["w"]) < np.finfo(np.float32).tiny))  # without it
+
+
+def test_blas_threads_can_be_set_and_read_back():
+    before = get_blas_threads()
+    if before is None:
+        pytest.skip("no OpenBLAS found in this process")
+    try:
+        assert set_blas_threads(2) and get_blas_threads() == 2
+        assert set_blas_threads(1) and get_blas_threads() == 1
+    finally:
+        set_blas_threads(before)
