@@ -55,6 +55,14 @@ def _float(z) -> np.ndarray:
     return z if z.dtype in (np.float32, np.float64) else z.astype(np.float64)
 
 
+def _into(out: np.ndarray | None, value: np.ndarray) -> np.ndarray:
+    """``value``, copied into ``out`` when one is given (phi's ``out=`` for families without a fast path)."""
+    if out is None:
+        return value
+    out[...] = value
+    return out
+
+
 def _xlogx(x: np.ndarray) -> np.ndarray:
     """x log x with 0 log 0 = 0."""
     x = np.asarray(x, dtype=np.float64)
@@ -76,14 +84,18 @@ class Phi:
 
     name: str
 
-    def __call__(self, z):
+    def __call__(self, z, out=None):
+        """phi(z); ``out`` (an array of z's shape, z itself say) receives it when given."""
         raise NotImplementedError
 
     def deriv(self, z):
         raise NotImplementedError
 
-    def value_and_deriv(self, z):
-        """(phi(z), phi'(z)) at once; families override it where one reuses the other."""
+    def value_and_deriv(self, z, overwrite: bool = False):
+        """(phi(z), phi'(z)) at once; families override it where one reuses the other.
+
+        ``overwrite=True`` lets phi'(z) be written into z (the pair term's largest array).
+        """
         return self(z), self.deriv(z)
 
     def G(self, t):
@@ -102,6 +114,11 @@ class Phi:
         x = np.asarray(x, dtype=np.float64)
         return 0.5 * (self((1.0 + x) ** 2) - self((1.0 - x) ** 2))
 
+    def uniform_mean_and_deriv(self, x, need_deriv: bool = True):
+        """(m(x), m'(x)) at once, in x's precision where a family has a closed form on [-1, 1]
+        (power and log: the regularizer's hot path); m'(x) is None unless ``need_deriv``."""
+        return self.uniform_mean(x), self.uniform_mean_deriv(x) if need_deriv else None
+
     def uniform_pair_mean(self) -> float:
         """C = E_{y,y'~U[-1,1]} phi((y - y')^2) = 1/2 int_0^2 phi(t^2)(2 - t) dt = G(2) - H(4)/4."""
         return float(self.G(2.0) - self.H(4.0) / 4.0)
@@ -114,20 +131,35 @@ class Phi:
 class PowerPhi(Phi):
     k: float
 
-    def __call__(self, z):
+    def __call__(self, z, out=None):
         # sqrt is several times cheaper than a general power: it matters at N = 32
         if self.k == 0.5:
-            return np.sqrt(z)
+            return np.sqrt(z, out=out)
         if self.k == 0.25:
-            return np.sqrt(np.sqrt(z))
-        return np.power(z, self.k)
+            root = np.sqrt(z, out=out)
+            return np.sqrt(root, out=root if isinstance(root, np.ndarray) else None)  # in place unless a scalar
+        return np.power(z, self.k, out=out)
 
     def deriv(self, z):
         return self.k * np.power(z, self.k - 1.0)
 
-    def value_and_deriv(self, z):
+    def value_and_deriv(self, z, overwrite: bool = False):
         value = self(z)
-        return value, self.k * value / z  # k z^(k-1) from z^k: no second power (z > 0 here)
+        deriv = np.divide(value, z, out=z if overwrite else None)  # k z^(k-1) from z^k: no second power
+        deriv *= self.k
+        return value, deriv
+
+    def uniform_mean_and_deriv(self, x, need_deriv: bool = True):
+        # m = ((1+x)^(2K+1) + (1-x)^(2K+1)) / (2(2K+1)), m' = ((1+x)^(2K) - (1-x)^(2K)) / 2
+        x = _float(x)
+        plus, minus = 1.0 + x, 1.0 - x
+        if self.k == 0.25:  # powers 1.5 and 0.5 from one sqrt each
+            root_plus, root_minus = np.sqrt(plus), np.sqrt(minus)
+            mean = (plus * root_plus + minus * root_minus) / 3.0
+            return mean, 0.5 * (root_plus - root_minus) if need_deriv else None
+        p = 2.0 * self.k
+        mean = (np.power(plus, p + 1.0) + np.power(minus, p + 1.0)) / (2.0 * (p + 1.0))
+        return mean, 0.5 * (np.power(plus, p) - np.power(minus, p)) if need_deriv else None
 
     def G(self, t):
         p = 2.0 * self.k + 1.0
@@ -141,15 +173,24 @@ class PowerPhi(Phi):
 
 @dataclass(frozen=True, repr=False)
 class LogPhi(Phi):
-    def __call__(self, z):
+    def __call__(self, z, out=None):
         with np.errstate(divide="ignore"):
-            return np.log(z)
+            return np.log(z, out=out)
 
     def deriv(self, z):
         return 1.0 / _float(z)
 
-    def value_and_deriv(self, z):
-        return np.log(z), 1.0 / z
+    def value_and_deriv(self, z, overwrite: bool = False):
+        value = np.log(z)
+        return value, np.divide(1.0, z, out=z if overwrite else None)
+
+    def uniform_mean_and_deriv(self, x, need_deriv: bool = True):
+        # m = (1+x) log(1+x) + (1-x) log(1-x) - 2, m' = log(1+x) - log(1-x); |x| < 1 here
+        x = _float(x)
+        plus, minus = 1.0 + x, 1.0 - x
+        log_plus, log_minus = np.log(plus), np.log(minus)
+        mean = plus * log_plus + minus * log_minus - 2.0
+        return mean, log_plus - log_minus if need_deriv else None
 
     def G(self, t):
         # int_0^t 2 log|s| ds = 2 (t log|t| - t)
@@ -163,8 +204,8 @@ class LogPhi(Phi):
 class Log1pPhi(Phi):
     k: float
 
-    def __call__(self, z):
-        return np.log1p(self.k * _float(z))
+    def __call__(self, z, out=None):
+        return _into(out, np.log1p(self.k * _float(z)))
 
     def deriv(self, z):
         return self.k / (1.0 + self.k * _float(z))
@@ -181,9 +222,9 @@ class Log1pPhi(Phi):
 class FracPhi(Phi):
     k: float
 
-    def __call__(self, z):
+    def __call__(self, z, out=None):
         z = _float(z)
-        return z / (z + self.k)
+        return _into(out, z / (z + self.k))
 
     def deriv(self, z):
         return self.k / (_float(z) + self.k) ** 2
@@ -200,8 +241,8 @@ class FracPhi(Phi):
 class ExpPhi(Phi):
     k: float
 
-    def __call__(self, z):
-        return -np.expm1(-self.k * _float(z))
+    def __call__(self, z, out=None):
+        return _into(out, -np.expm1(-self.k * _float(z)))
 
     def deriv(self, z):
         return self.k * np.exp(-self.k * _float(z))
@@ -239,14 +280,37 @@ def get_phi(name: str | Phi) -> Phi:
 # Pairs of samples
 
 
-@lru_cache(maxsize=None)
-def _pairs(n_samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Indices (i, j) of the pairs i < j and the (N, P) incidence matrix (+1 at i, -1 at j)."""
-    i, j = np.triu_indices(n_samples, 1)
-    incidence = np.zeros((n_samples, i.size))
-    incidence[i, np.arange(i.size)] = 1.0
-    incidence[j, np.arange(i.size)] = -1.0
-    return i, j, incidence
+def _pair_differences(a: np.ndarray) -> np.ndarray:
+    """a^i - a^j for every pair i < j of (N, B, n) samples: (P, B, n).
+
+    The pairs come in blocks of equal offset k = j - i: (0, k), (1, k + 1), ... for
+    k = 1 .. N-1. Each block is one subtraction of two contiguous slices written into
+    one buffer: a third of the memory traffic of gathering a[i] and a[j] (at N = 32).
+    """
+    n_samples = a.shape[0]
+    diff = np.empty((n_samples * (n_samples - 1) // 2,) + a.shape[1:], dtype=a.dtype)
+    start = 0
+    for k in range(1, n_samples):
+        np.subtract(a[:-k], a[k:], out=diff[start:start + n_samples - k])
+        start += n_samples - k
+    return diff
+
+
+def _to_samples(pair_grads: np.ndarray, n_samples: int, factor: float) -> np.ndarray:
+    """factor * (g_ij to sample i, -g_ij to sample j) summed per sample: (P, ...) -> (N, ...).
+
+    ``pair_grads`` is in the block order of ``_pair_differences``; the blocks are added
+    to slices, which is 1.3-2x faster than multiplying by the (N, P) incidence matrix.
+    """
+    grad = np.zeros((n_samples,) + pair_grads.shape[1:], dtype=pair_grads.dtype)
+    start = 0
+    for k in range(1, n_samples):
+        block = pair_grads[start:start + n_samples - k]  # the pairs (i, i + k), i = 0 .. N-k-1
+        grad[:-k] += block
+        grad[k:] -= block
+        start += n_samples - k
+    grad *= factor
+    return grad
 
 
 def _check_actions(actions, dtype=np.float64) -> np.ndarray:
@@ -270,25 +334,28 @@ def _sum_samples(x: np.ndarray, per_dim: bool = True) -> np.ndarray:
 def _pair_term(a: np.ndarray, phi: Phi, per_dim: bool, need_grad: bool = True):
     """1/(N(N-1)) sum_{i != j} g(a^i, a^j) over (N, B, n) samples and its gradient (or None).
 
-    Each unordered pair is computed once; the incidence matmul sends +grad to i, -grad to j.
+    Each unordered pair is computed once, and sends +grad to sample i, -grad to sample j.
+    At N = 32 this is the update's largest non-matmul cost (496 pairs per state), so the
+    pair arrays are reused in place wherever the maths allows.
     """
     n_samples = a.shape[0]
-    i, j, incidence = _pairs(n_samples)
-    diff = a[i] - a[j]  # (P, B, n)
+    diff = _pair_differences(a)  # (P, B, n)
     scale = 2.0 / (n_samples * (n_samples - 1))
-    z = diff * diff if per_dim else np.einsum("pbd,pbd->pb", diff, diff)
+    if per_dim:
+        z = np.multiply(diff, diff, out=None if need_grad else diff)  # the value alone may overwrite diff
+    else:
+        z = np.einsum("pbd,pbd->pb", diff, diff)
     z += EPS
     if not need_grad:
-        return scale * _sum_samples(phi(z), per_dim), None
-    values, derivs = phi.value_and_deriv(z)
+        return scale * _sum_samples(phi(z, out=z), per_dim), None
+    values, derivs = phi.value_and_deriv(z, overwrite=True)
     value = scale * _sum_samples(values, per_dim)
-    derivs *= 2.0 * scale  # d g / d a^i = phi'(z) 2 (a^i - a^j): in place, no temporaries
+    # d g / d a^i = phi'(z) 2 (a^i - a^j), and -that for a^j
     if per_dim:
         derivs *= diff
     else:
         derivs = derivs[..., None] * diff
-    grad = (incidence.astype(a.dtype, copy=False) @ derivs.reshape(derivs.shape[0], -1)).reshape(a.shape)
-    return value, grad
+    return value, _to_samples(derivs, n_samples, 2.0 * scale)
 
 
 # ---------------------------------------------------------------------------
@@ -320,10 +387,10 @@ def regularizer_value_and_grad(
     n_samples, batch, n_dim = a.shape
     value, grad = _pair_term(a, phi, per_dim, need_grad)
     if per_dim:
-        ac = np.clip(a, -ACTION_CLIP, ACTION_CLIP)
-        value += (-2.0 / n_samples) * _sum_samples(phi.uniform_mean(ac))
+        means, derivs = phi.uniform_mean_and_deriv(np.clip(a, -ACTION_CLIP, ACTION_CLIP), need_grad)
+        value += (-2.0 / n_samples) * _sum_samples(means)
         if need_grad:
-            grad += (-2.0 / n_samples) * phi.uniform_mean_deriv(ac)
+            grad += (-2.0 / n_samples) * derivs
         value += n_dim * phi.uniform_pair_mean()
     else:
         if rng is None:
@@ -356,17 +423,16 @@ def gmd_value_and_grad(actions: np.ndarray, per_dim: bool = True, dtype=np.float
     """
     a = _check_actions(actions, dtype)
     n_samples = a.shape[0]
-    i, j, incidence = _pairs(n_samples)
-    diff = a[i] - a[j]
+    diff = _pair_differences(a)
     scale = 2.0 / (n_samples * (n_samples - 1))
     if per_dim:
         value = scale * _sum_samples(np.abs(diff))
-        dpair = scale * np.sign(diff)
+        dpair = np.sign(diff)
     else:
         norm = np.sqrt(np.einsum("pbd,pbd->pb", diff, diff))
         value = scale * norm.sum(axis=0)
-        dpair = scale * diff / np.where(norm > 0, norm, 1.0)[..., None]
-    return value, (incidence.astype(a.dtype, copy=False) @ dpair.reshape(dpair.shape[0], -1)).reshape(a.shape)
+        dpair = diff / np.where(norm > 0, norm, 1.0)[..., None]
+    return value, _to_samples(dpair, n_samples, scale)
 
 
 @lru_cache(maxsize=None)

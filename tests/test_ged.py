@@ -208,6 +208,23 @@ def test_uniform_mean_deriv_matches_derivative_of_quadrature(name):
 
 
 @pytest.mark.parametrize("name", PHIS)
+def test_uniform_mean_and_deriv_at_once_match_quadrature_in_both_precisions(name):
+    """The closed forms of the hot path (power, log) against quadrature and its central differences."""
+    phi, h = ged.get_phi(name), 1e-5
+    x = np.array([-0.999999, -0.98, -0.5, 0.0, 0.3, 0.97, 0.999999])
+    ref = np.array([m_quad(REF_PHI[name], v) for v in x])
+    ref_d = np.array([(m_quad(REF_PHI[name], v + h) - m_quad(REF_PHI[name], v - h)) / (2 * h) for v in x[1:-1]])
+    mean, deriv = phi.uniform_mean_and_deriv(x)
+    np.testing.assert_allclose(mean, ref, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(deriv[1:-1], ref_d, rtol=1e-6, atol=1e-7)
+    mean32, deriv32 = phi.uniform_mean_and_deriv(x.astype(np.float32))
+    assert mean32.dtype == np.float32 or name not in ("power-0.25", "log")
+    np.testing.assert_allclose(mean32, ref, rtol=2e-5, atol=2e-5)
+    np.testing.assert_allclose(deriv32[1:-1], ref_d, rtol=2e-5, atol=2e-5)
+    assert phi.uniform_mean_and_deriv(x, need_deriv=False)[1] is None
+
+
+@pytest.mark.parametrize("name", PHIS)
 def test_uniform_pair_mean_matches_quadrature(name):
     c = ged.get_phi(name).uniform_pair_mean()
     assert isinstance(c, float)
