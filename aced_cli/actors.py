@@ -14,6 +14,7 @@ Every actor has the same four calls, with parameters passed in and nothing store
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,6 +26,32 @@ DM_ATOMS = 32  # atoms per action dimension of the Dirac mixture (DESIGN Sec. 2)
 NOISY_SIGMA0 = 0.5  # factorized noisy-net init sigma0 / sqrt(fan_in) (Fortunato et al., 2018, Sec. 3.2)
 
 POLICIES = ("dm", "sg", "nn", "gm")
+
+
+def standard_normal(rng: np.random.Generator, shape: tuple, dtype=np.float32) -> np.ndarray:
+    """N(0, 1) draws of ``shape`` from ``rng``, by the Box-Muller transform in float32.
+
+    The actors' reparameterization noise (25k draws per update for sg at N = 32, about
+    1M for the noisy net). NumPy's float32 ziggurat costs about 10 ns a draw on the CI
+    machine kind; this, built on NumPy's SIMD float32 log, sin and cos, costs half that.
+    The radius comes from float64 uniforms, so draws reach 8.5 standard deviations
+    (float32 uniforms would stop them at 5.8). Other dtypes use ``rng.standard_normal``.
+    """
+    if np.dtype(dtype) != np.float32:
+        return rng.standard_normal(shape, dtype=dtype)
+    size = math.prod(shape)
+    half = (size + 1) // 2
+    out = np.empty(2 * half, dtype=np.float32)
+    radius, second = out[:half], out[half:]
+    np.subtract(1.0, rng.random(half), out=radius, casting="same_kind")  # 1 - u in (0, 1]: log is finite
+    np.log(radius, out=radius)
+    radius *= -2.0
+    np.sqrt(radius, out=radius)  # R = sqrt(-2 log(1 - u))
+    theta = rng.random(half, dtype=np.float32)
+    theta *= np.float32(2.0 * np.pi)
+    np.multiply(radius, np.sin(theta), out=second)  # R sin(theta) and R cos(theta): independent N(0, 1)
+    radius *= np.cos(theta, out=theta)
+    return out[:size].reshape(shape)
 
 
 def _squash(pre: np.ndarray) -> np.ndarray:
@@ -125,7 +152,7 @@ class SquashedGaussianActor(Actor):
     def sample(self, params, obs, n_samples, rng):
         mu, log_std, raw_log_std, net_cache = self._heads(params, obs)
         std = np.exp(log_std)
-        eps = rng.standard_normal((n_samples,) + mu.shape, dtype=self.dtype)
+        eps = standard_normal(rng, (n_samples,) + mu.shape, self.dtype)
         pre = mu + std * eps
         a = _squash(pre)
         return a, {"net": net_cache, "eps": eps, "pre": pre, "a": a, "log_std": log_std,
@@ -222,8 +249,8 @@ class NoisyNetActor(Actor):
         for i in range(len(sizes) - 1):
             f_in = f_out = None
             if rng is not None:
-                f_in = _noise_scale(rng.standard_normal((h.shape[0], sizes[i]), dtype=self.dtype))
-                f_out = _noise_scale(rng.standard_normal((h.shape[0], sizes[i + 1]), dtype=self.dtype))
+                f_in = _noise_scale(standard_normal(rng, (h.shape[0], sizes[i]), self.dtype))
+                f_out = _noise_scale(standard_normal(rng, (h.shape[0], sizes[i + 1]), self.dtype))
             layers_cache.append((h, f_in, f_out))
             h = noisy_dense_forward(self._layer(params, i), h, f_in, f_out)
             if i < len(sizes) - 2:
@@ -278,7 +305,7 @@ class GeneratorActor(Actor):
 
     def sample(self, params, obs, n_samples, rng):
         obs = self._obs(obs)
-        z = rng.standard_normal((n_samples * obs.shape[0], self.z_dim), dtype=self.dtype)
+        z = standard_normal(rng, (n_samples * obs.shape[0], self.z_dim), self.dtype)
         a, net_cache = self._run(params, _repeat_rows(obs, n_samples), z)
         a = a.reshape(n_samples, obs.shape[0], self.act_dim)
         return a, (net_cache, a)
