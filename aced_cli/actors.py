@@ -83,13 +83,39 @@ class Actor:
             raise ValueError(f"observations must have shape (B, {self.obs_dim}), got {obs.shape}")
         return obs
 
+    def sample_blocks(self, params, obs_blocks, n_samples, rng) -> list:
+        """``sample`` of several blocks of observations (an update's s and s'): a list of
+        (actions, cache), with the same draws from rng, in block order, as calling
+        ``sample`` on each block in turn."""
+        return [self.sample(params, obs, n_samples, rng) for obs in obs_blocks]
+
+
+@dataclass(frozen=True)
+class _OneForwardPerState(Actor):
+    """An actor whose network sees each state once; ``_draw`` makes the N samples from its output."""
+
+    def sample(self, params, obs, n_samples, rng):
+        out, net_cache = nn.forward(params, self._obs(obs))
+        return self._draw(out, net_cache, n_samples, rng)
+
+    def sample_blocks(self, params, obs_blocks, n_samples, rng) -> list:
+        # one forward of all the blocks: one 512-row matmul per layer costs less than two of 256
+        blocks = [self._obs(obs) for obs in obs_blocks]
+        out, net_cache = nn.forward(params, np.concatenate(blocks))
+        samples, start = [], 0
+        for block in blocks:
+            rows = slice(start, start + block.shape[0])  # each block's rows of the output and cache (views)
+            samples.append(self._draw(out[rows], [c[rows] for c in net_cache], n_samples, rng))
+            start = rows.stop
+        return samples
+
 
 # ---------------------------------------------------------------------------
 # DM: Dirac mixture
 
 
 @dataclass(frozen=True)
-class DiracMixtureActor(Actor):
+class DiracMixtureActor(_OneForwardPerState):
     """K atoms per action dimension; a sample picks one atom per dimension uniformly
     and independently, so the policy is a product of K-atom mixtures. One network
     forward per state serves all N samples."""
@@ -104,8 +130,8 @@ class DiracMixtureActor(Actor):
         out, net_cache = nn.forward(params, self._obs(obs))
         return out.reshape(obs.shape[0], self.act_dim, self.atoms), net_cache
 
-    def sample(self, params, obs, n_samples, rng):
-        atoms, net_cache = self._atoms(params, obs)
+    def _draw(self, out, net_cache, n_samples, rng):
+        atoms = out.reshape(out.shape[0], self.act_dim, self.atoms)
         batch = atoms.shape[0]
         pick = rng.integers(self.atoms, size=(n_samples, batch, self.act_dim))
         # flat index of the picked atom of (state b, dimension d): (b * n + d) * K + k
@@ -135,7 +161,7 @@ class DiracMixtureActor(Actor):
 
 
 @dataclass(frozen=True)
-class SquashedGaussianActor(Actor):
+class SquashedGaussianActor(_OneForwardPerState):
     """a = tanh(mu + std * eps), eps ~ N(0, I); the SAC actor."""
 
     kind = "sg"
@@ -143,14 +169,13 @@ class SquashedGaussianActor(Actor):
     def init(self, rng):
         return nn.init_mlp(rng, (self.obs_dim, *self.hidden, 2 * self.act_dim), dtype=self.dtype)
 
-    def _heads(self, params, obs):
-        out, net_cache = nn.forward(params, self._obs(obs))
+    def _heads(self, out):
         mu, raw_log_std = out[:, : self.act_dim], out[:, self.act_dim:]
         log_std = np.clip(raw_log_std, LOG_STD_MIN, LOG_STD_MAX)
-        return mu, log_std, raw_log_std, net_cache
+        return mu, log_std, raw_log_std
 
-    def sample(self, params, obs, n_samples, rng):
-        mu, log_std, raw_log_std, net_cache = self._heads(params, obs)
+    def _draw(self, out, net_cache, n_samples, rng):
+        mu, log_std, raw_log_std = self._heads(out)
         std = np.exp(log_std)
         eps = standard_normal(rng, (n_samples,) + mu.shape, self.dtype)
         pre = mu + std * eps
@@ -186,7 +211,7 @@ class SquashedGaussianActor(Actor):
         return nn.backward(params, cache["net"], d_out)[1]
 
     def mode(self, params, obs):
-        mu, _, _, _ = self._heads(params, obs)
+        mu = self._heads(nn.forward(params, self._obs(obs))[0])[0]
         return _squash(mu)
 
 

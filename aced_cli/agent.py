@@ -97,8 +97,10 @@ class Agent:
         """One update of the critics, the actor and alpha from a minibatch; returns its metrics."""
         alpha = self.alpha  # this step's alpha, taken before its own update (as in SB3's SAC)
 
-        # 1. N reparameterized actions per state at s, and the regularizer F^(s) with its gradient
-        a_pi, pi_cache = self.actor.sample(self.actor_params, batch.obs, self.config.n, rng)
+        # 1. N reparameterized actions per state at s, and the regularizer F^(s) with its gradient;
+        #    the target's actions at s' come from the same actor forward (the actor has not moved)
+        (a_pi, pi_cache), next_sample = self.actor.sample_blocks(
+            self.actor_params, (batch.obs, batch.next_obs), self.config.n, rng)
         f_s, df_da, df_dlogp = self.regularizer(a_pi, pi_cache)
 
         # 2. alpha: minimize log_alpha * mean(F^(s) - T), pushing mean F^ towards the target T
@@ -109,7 +111,7 @@ class Agent:
             self.alpha_opt.step(self.log_alpha, {"log_alpha": np.array([gap])})
 
         # 3. critics: one step on the regularized Bellman residual (paper eq. 8)
-        y = self.critic_target(batch, alpha, rng)
+        y = self.critic_target(batch, alpha, rng, next_sample)
         q_loss, q_grads, q = self.critic_loss_and_grads(batch, y)
         self.qf_opt.step(self.qf_params, q_grads)
 
@@ -124,14 +126,18 @@ class Agent:
         return {"q_loss": q_loss, "actor_loss": actor_loss, "alpha": alpha, "alpha_loss": alpha_loss,
                 "regularizer": float(np.mean(f_s)), "q_mean": float(q.mean())}
 
-    def critic_target(self, batch: Batch, alpha: float, rng: np.random.Generator) -> np.ndarray:
+    def critic_target(self, batch: Batch, alpha: float, rng: np.random.Generator,
+                      next_sample: tuple | None = None) -> np.ndarray:
         """y = r + gamma (1 - terminated) (mean_i Qtarget_min(s', a'^i) + alpha F^(s')), (B,).
 
-        The a'^i are N fresh actor samples at s'; the mean runs over the first n_q of
-        them (all N by default), F^ over all N. Only ``terminated`` stops the bootstrap:
-        at a time-limit truncation s' is the true last observation.
+        The a'^i are N fresh actor samples at s' (drawn from rng here unless ``next_sample``
+        gives them: the (actions, cache) of ``actor.sample``); the mean runs over the first
+        n_q of them (all N by default), F^ over all N. Only ``terminated`` stops the
+        bootstrap: at a time-limit truncation s' is the true last observation.
         """
-        a_next, next_cache = self.actor.sample(self.actor_params, batch.next_obs, self.config.n, rng)
+        if next_sample is None:
+            next_sample = self.actor.sample(self.actor_params, batch.next_obs, self.config.n, rng)
+        a_next, next_cache = next_sample
         f_next = self.regularizer(a_next, next_cache, need_grad=False)[0] if alpha else 0.0
         q_next, _ = self._q_samples(self.qf_target_params, batch.next_obs, a_next[: self.config.q_samples])
         v_next = q_next.mean(axis=0) + alpha * f_next

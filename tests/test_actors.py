@@ -255,6 +255,23 @@ def test_sample_shapes_range_and_seeding(policy):
 
 
 @pytest.mark.parametrize("policy", actors.POLICIES)
+def test_sample_blocks_equals_sampling_each_block_in_turn(policy):
+    """s and s' in one call (one forward for dm and sg): the same actions and gradients as two calls."""
+    actor, params, rng = setup(policy, 4, 3, 0)
+    obs, next_obs = rng.normal(size=(5, 4)), rng.normal(size=(7, 4))
+    blocks = actor.sample_blocks(params, (obs, next_obs), 3, np.random.default_rng(4))
+    seq_rng = np.random.default_rng(4)
+    one_by_one = [actor.sample(params, o, 3, seq_rng) for o in (obs, next_obs)]
+    assert len(blocks) == 2
+    for (a, cache), (a_ref, cache_ref), o in zip(blocks, one_by_one, (obs, next_obs)):
+        assert a.shape == (3, o.shape[0], 3)
+        np.testing.assert_allclose(a, a_ref, rtol=1e-12, atol=1e-14)
+        d_actions = np.random.default_rng(5).normal(size=a.shape)
+        assert_grads_close(actor.backward(params, cache, d_actions), actor.backward(params, cache_ref, d_actions),
+                           rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("policy", actors.POLICIES)
 def test_float32_actor_samples_float32(policy):
     actor = actors.make_actor(policy, 3, 2, hidden=HIDDEN, dtype=np.float32)
     params = actor.init(np.random.default_rng(0))
