@@ -145,7 +145,7 @@ class DiracMixtureActor(_OneForwardPerState):
         # each picked atom receives the gradients of every sample that picked it
         d_atoms = np.bincount(flat_index.ravel(), weights=d_pre.ravel(), minlength=n_atoms)
         d_out = d_atoms.astype(self.dtype).reshape(flat_index.shape[1], -1)
-        return nn.backward(params, net_cache, d_out)[1]
+        return nn.backward(params, net_cache, d_out, input_grad=False)[1]  # no gradient w.r.t. the observations
 
     def mode(self, params, obs):
         atoms, _ = self._atoms(params, obs)
@@ -208,7 +208,7 @@ class SquashedGaussianActor(_OneForwardPerState):
         d_log_std = (d_pre * cache["eps"]).sum(axis=0) * cache["std"] + d_log_std_direct
         d_log_std = d_log_std * cache["in_range"]  # the clip passes no gradient outside its range
         d_out = np.concatenate([d_mu, d_log_std], axis=1).astype(self.dtype)
-        return nn.backward(params, cache["net"], d_out)[1]
+        return nn.backward(params, cache["net"], d_out, input_grad=False)[1]
 
     def mode(self, params, obs):
         mu = self._heads(nn.forward(params, self._obs(obs))[0])[0]
@@ -338,7 +338,7 @@ class GeneratorActor(Actor):
     def backward(self, params, cache, d_actions):
         net_cache, a = cache
         d_out = _unsquash_grad(a, d_actions).reshape(-1, self.act_dim).astype(self.dtype)
-        return nn.backward(params, net_cache, d_out)[1]
+        return nn.backward(params, net_cache, d_out, input_grad=False)[1]  # no gradient w.r.t. the observations
 
     def mode(self, params, obs):
         obs = self._obs(obs)
