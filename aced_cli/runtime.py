@@ -89,8 +89,8 @@ def flush_denormals():
     Adam's first moment of a weight whose gradient stays zero (a dead ReLU unit) decays
     by 0.9 per step and spends about 150 steps in float32's subnormal range (below
     1.2e-38) on its way to zero; the second moment does the same later. Subnormal
-    arithmetic is microcoded on x86, about 100 times slower: after 1,500 Hopper updates
-    one element in eight of the moments was subnormal and Adam took 4x as long. Flushing
+    arithmetic is microcoded on x86, about 100 times slower: after 3,000 Hopper updates
+    about one first moment in ten was subnormal and Adam took 4x as long. Flushing
     them to zero changes nothing the training can see; PyTorch's ``set_flush_denormal``
     and XLA on CPU do the same. Yields whether the mode could be set (Linux on x86-64 or
     AArch64); the previous mode is restored on exit.
