@@ -6,6 +6,12 @@ as `aced bench`, so both figures come from the same machine state:
     python -m venv /tmp/sb3 && /tmp/sb3/bin/pip install torch==2.13.0 stable-baselines3 "gymnasium[mujoco]"
     /tmp/sb3/bin/python examples/sb3_baseline.py --env Hopper-v4 --steps 2000 --warmup 2000
 
+For SBX (JAX), install torch first, or sbx-rl's stable-baselines3 pulls a CUDA build of it:
+
+    python -m venv /tmp/sbx && /tmp/sbx/bin/pip install torch==2.13.0
+    /tmp/sbx/bin/pip install sbx-rl "gymnasium[mujoco]"
+    /tmp/sbx/bin/python examples/sb3_baseline.py --env Hopper-v4 --steps 2000 --warmup 2000 --sbx
+
 It times the steps after the warm-up (one update per step, batch 256, 256x256 networks:
 SB3's SAC defaults, which are also the paper's), as `aced bench` does for ACED.
 """
