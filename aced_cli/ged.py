@@ -280,35 +280,40 @@ def get_phi(name: str | Phi) -> Phi:
 # Pairs of samples
 
 
-def _pair_differences(a: np.ndarray) -> np.ndarray:
-    """a^i - a^j for every pair i < j of (N, B, n) samples: (P, B, n).
+def _offset_blocks(n_samples: int):
+    """The pairs i < j in blocks of equal offset k = j - i: yields (k, rows), where ``rows``
+    slices the block's pairs (0, k), (1, k + 1), ..., (N-k-1, N-1) out of the P pairs.
+    The one pair order that ``_pair_differences`` and ``_to_samples`` share."""
+    start = 0
+    for k in range(1, n_samples):
+        yield k, slice(start, start + n_samples - k)
+        start += n_samples - k
 
-    The pairs come in blocks of equal offset k = j - i: (0, k), (1, k + 1), ... for
-    k = 1 .. N-1. Each block is one subtraction of two contiguous slices written into
-    one buffer: 2.7x faster at N = 32 than gathering a[i] and a[j] first.
+
+def _pair_differences(a: np.ndarray) -> np.ndarray:
+    """a^i - a^j for every pair i < j of (N, B, n) samples: (P, B, n), in ``_offset_blocks`` order.
+
+    Each block is one subtraction of two contiguous slices written into one buffer:
+    2.7x faster at N = 32 than gathering a[i] and a[j] first.
     """
     n_samples = a.shape[0]
     diff = np.empty((n_samples * (n_samples - 1) // 2,) + a.shape[1:], dtype=a.dtype)
-    start = 0
-    for k in range(1, n_samples):
-        np.subtract(a[:-k], a[k:], out=diff[start:start + n_samples - k])
-        start += n_samples - k
+    for k, rows in _offset_blocks(n_samples):
+        np.subtract(a[:-k], a[k:], out=diff[rows])
     return diff
 
 
 def _to_samples(pair_grads: np.ndarray, n_samples: int, factor: float) -> np.ndarray:
     """factor * (g_ij to sample i, -g_ij to sample j) summed per sample: (P, ...) -> (N, ...).
 
-    ``pair_grads`` is in the block order of ``_pair_differences``; the blocks are added
-    to slices, which is 1.3-2x faster than multiplying by the (N, P) incidence matrix.
+    ``pair_grads`` is in ``_offset_blocks`` order; the blocks are added to slices, which
+    is 1.3-2x faster than multiplying by the (N, P) incidence matrix.
     """
     grad = np.zeros((n_samples,) + pair_grads.shape[1:], dtype=pair_grads.dtype)
-    start = 0
-    for k in range(1, n_samples):
-        block = pair_grads[start:start + n_samples - k]  # the pairs (i, i + k), i = 0 .. N-k-1
+    for k, rows in _offset_blocks(n_samples):
+        block = pair_grads[rows]  # the pairs (i, i + k), i = 0 .. N-k-1
         grad[:-k] += block
         grad[k:] -= block
-        start += n_samples - k
     grad *= factor
     return grad
 
