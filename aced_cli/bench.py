@@ -15,6 +15,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from . import kernels
 from .agent import Agent
 from .buffer import Batch
 from .config import TrainConfig
@@ -32,6 +33,7 @@ VARIANTS = [
 ]
 BASELINE = "SAC sg"
 DEFAULT_VARIANT = "ACED dm N=2 (default)"
+NUMPY_VARIANT = "ACED dm N=2, NumPy only"  # the default with the fused kernels off (when numba is there)
 
 
 def synthetic_batch(rng: np.random.Generator, batch: int, obs_dim: int, act_dim: int) -> Batch:
@@ -51,24 +53,27 @@ def make_agent(config: TrainConfig, obs_dim: int, act_dim: int, seed: int = 0):
 
 
 def update_rates(configs: dict[str, TrainConfig], obs_dim: int, act_dim: int, updates: int = 20,
-                 rounds: int = 5) -> dict[str, float]:
+                 rounds: int = 5, numpy_only: tuple[str, ...] = ()) -> dict[str, float]:
     """Updates/s of each config: the median over ``rounds`` of timing ``updates`` updates.
 
     The configs take turns within every round, so a slow spell of a shared machine
-    falls on all of them alike and the ratios between them stay meaningful.
+    falls on all of them alike and the ratios between them stay meaningful. The
+    labels in ``numpy_only`` run with the fused kernels switched off.
     """
     setups = {label: make_agent(config, obs_dim, act_dim) for label, config in configs.items()}
-    for agent, batches, rng in setups.values():
-        for i in range(3):  # warm caches and the allocator
-            agent.update(batches[i % 4], rng)
+    for label, (agent, batches, rng) in setups.items():
+        with kernels.use(kernels.enabled() and label not in numpy_only):
+            for i in range(3):  # warm caches and the allocator
+                agent.update(batches[i % 4], rng)
     rates: dict[str, list[float]] = {label: [] for label in configs}
     with flush_denormals():  # as the trainer does
         for _ in range(rounds):
             for label, (agent, batches, rng) in setups.items():
-                t0 = time.perf_counter()
-                for i in range(updates):
-                    agent.update(batches[i % 4], rng)
-                rates[label].append(updates / (time.perf_counter() - t0))
+                with kernels.use(kernels.enabled() and label not in numpy_only):
+                    t0 = time.perf_counter()
+                    for i in range(updates):
+                        agent.update(batches[i % 4], rng)
+                    rates[label].append(updates / (time.perf_counter() - t0))
     return {label: float(np.median(r)) for label, r in rates.items()}
 
 
@@ -192,10 +197,14 @@ def run(env_id: str = "Hopper-v4", steps: int = 2000, warmup: int = 2000, thread
     spaces = space_signature(make_env(env_id))
     obs_dim, act_dim = spaces["obs_dim"], spaces["act_dim"]
     say = progress or (lambda label: None)
-    results = {"env": env_id, "obs_dim": obs_dim, "act_dim": act_dim, "blas_threads": get_blas_threads()}
-    say(f"updates/s of {len(VARIANTS)} variants, taking turns")
+    results = {"env": env_id, "obs_dim": obs_dim, "act_dim": act_dim, "blas_threads": get_blas_threads(),
+               "kernels": kernels.backend()}
     configs = {label: replace(TrainConfig(), **overrides) for label, overrides in VARIANTS}
-    results["updates"] = update_rates(configs, obs_dim, act_dim, updates)
+    numpy_only = ()
+    if kernels.get() is not None:  # what the fused kernels buy, in the same sitting
+        configs[NUMPY_VARIANT], numpy_only = TrainConfig(), (NUMPY_VARIANT,)
+    say(f"updates/s of {len(configs)} variants, taking turns")
+    results["updates"] = update_rates(configs, obs_dim, act_dim, updates, numpy_only=numpy_only)
     say("matmul ceiling of the default update")
     ceiling = matmul_ceiling(TrainConfig(), obs_dim, act_dim)
     ceiling["updates_per_s"] = 1.0 / ceiling["seconds"]
@@ -213,6 +222,8 @@ def run(env_id: str = "Hopper-v4", steps: int = 2000, warmup: int = 2000, thread
         "n32_nq2_vs_n2": results["updates"]["ACED sg N=2"] / results["updates"]["ACED sg N=32 --n-q 2"],
         "n32_vs_n2": results["updates"]["ACED sg N=2"] / results["updates"]["ACED sg N=32"],
     }
+    if numpy_only:
+        results["ratios"]["fused_vs_numpy"] = results["updates"][DEFAULT_VARIANT] / results["updates"][NUMPY_VARIANT]
     return results
 
 
@@ -220,7 +231,7 @@ def table(results: dict):
     from rich.table import Table
 
     t = Table(title=f"aced bench: {results['env']} ({results['obs_dim']} obs, {results['act_dim']} actions), "
-                    f"BLAS threads {results['blas_threads']}")
+                    f"BLAS threads {results['blas_threads']}, kernels: {results['kernels']}")
     t.add_column("what", no_wrap=True)
     t.add_column("rate", justify="right")
     t.add_column("vs SAC sg", justify="right")
@@ -241,4 +252,6 @@ def table(results: dict):
                   f"full buffer {m['buffer_full_mib']:.0f} MiB")
     t.add_row("cost N=32 / N=2 (sg)", f"{ratios['n32_vs_n2']:.2f}x", "", "")
     t.add_row("cost N=32 --n-q 2 / N=2 (sg)", f"{ratios['n32_nq2_vs_n2']:.2f}x", "", "")
+    if "fused_vs_numpy" in ratios:
+        t.add_row("default update, fused kernels / NumPy only", f"{ratios['fused_vs_numpy']:.2f}x", "", "")
     return t

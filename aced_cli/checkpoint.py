@@ -85,7 +85,7 @@ def library_versions() -> dict[str, str]:
     import platform
     from importlib import metadata
 
-    from . import __version__
+    from . import __version__, kernels
 
     versions = {"aced-cli": __version__, "python": platform.python_version()}
     for dist in ("numpy", "gymnasium", "mujoco"):
@@ -93,6 +93,7 @@ def library_versions() -> dict[str, str]:
             versions[dist] = metadata.version(dist)
         except metadata.PackageNotFoundError:
             versions[dist] = "not installed"
+    versions["kernels"] = kernels.backend()  # what ran the elementwise passes (same results either way)
     return versions
 
 

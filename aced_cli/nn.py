@@ -10,6 +10,10 @@ A network can be a *stacked ensemble* of E independent members: weights of shape
 (E, in, out), biases (E, 1, out), one batched matmul for all members. The twin
 critics are E = 2. Input (B, in) is shared by every member; (E, B, in) gives each
 member its own rows. Output is (E, B, out).
+
+With numba installed (``aced-cli[fast]``), the hidden layers' bias and ReLU, the
+ReLU's backward mask, Adam and Polyak averaging run as fused loops (``kernels.py``)
+that give bit-identical results; the NumPy code here is the reference they match.
 """
 
 from __future__ import annotations
@@ -17,6 +21,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from . import kernels
 
 Params = dict[str, np.ndarray]
 
@@ -103,10 +109,33 @@ def _times_transpose(dy: np.ndarray, W: np.ndarray) -> np.ndarray:
     return np.matmul(dy, np.swapaxes(W, -1, -2))
 
 
+def bias_relu(y: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """y = relu(y + b) in place: a hidden layer after its matmul. y (B, out) or (E, B, out)."""
+    k = kernels.get()
+    members = y.shape[0] if y.ndim == 3 else 1
+    if k is not None and _fusable(y, b) and b.size == members * y.shape[-1]:
+        # one pass instead of two; as (E, B, out) and (E, 1, out) views
+        k.bias_relu(y.reshape((members,) + y.shape[-2:]), b.reshape(members, 1, y.shape[-1]))
+    else:
+        y += b
+        np.maximum(y, 0, out=y)
+    return y
+
+
 def relu_backward(h: np.ndarray, dh: np.ndarray) -> np.ndarray:
     """Gradient through h = relu(a), given the output h (in place on dh)."""
-    dh *= h > 0
+    k = kernels.get()
+    if k is not None and h.shape == dh.shape and _fusable(h, dh):
+        k.relu_backward(h.reshape(-1), dh.reshape(-1))  # one pass, no boolean temporary
+    else:
+        dh *= h > 0
     return dh
+
+
+def _fusable(*arrays: np.ndarray) -> bool:
+    """Whether the fused kernels take these arrays: plain float32 C-contiguous ndarrays (so
+    that their reshapes are views, and the writes land in the arrays themselves)."""
+    return all(type(a) is np.ndarray and a.dtype == np.float32 and a.flags.c_contiguous for a in arrays)
 
 
 # ---------------------------------------------------------------------------
@@ -118,12 +147,10 @@ def forward(params: Params, x: np.ndarray) -> tuple[np.ndarray, list[np.ndarray]
     n = num_layers(params)
     cache = [x]
     h = x
-    for i in range(n):
-        h = dense_forward(params[f"W{i}"], params[f"b{i}"], h)
-        if i < n - 1:
-            np.maximum(h, 0, out=h)
-            cache.append(h)
-    return h, cache
+    for i in range(n - 1):
+        h = bias_relu(np.matmul(h, params[f"W{i}"]), params[f"b{i}"])
+        cache.append(h)
+    return dense_forward(params[f"W{n - 1}"], params[f"b{n - 1}"], h), cache
 
 
 def backward(
@@ -163,9 +190,18 @@ def backward_input_selected(params: Params, cache: list[np.ndarray], member: np.
         for i in reversed(range(n)):
             d = _times_transpose(d, params[f"W{i}"][e])
             if i > 0:
-                d *= cache[i][e, rows] > 0  # ReLU mask of this member's rows
+                _relu_backward_rows(cache[i][e], rows, d)  # the ReLU mask of this member's rows
         dx[rows] = d
     return dx
+
+
+def _relu_backward_rows(h: np.ndarray, rows: np.ndarray, d: np.ndarray) -> None:
+    """d *= h[rows] > 0 in place: the ReLU backward of a subset of the rows of h (R, C)."""
+    k = kernels.get()
+    if k is not None and _fusable(h, d):
+        k.relu_backward_rows(h, rows, d)  # reads h's rows in place: no gathered copy, no boolean temporary
+    else:
+        d *= h[rows] > 0
 
 
 # ---------------------------------------------------------------------------
@@ -196,8 +232,15 @@ class Adam:
         # scalars, so that float32 arrays stay float32 (NEP 50).
         step_size = self.lr * math.sqrt(1.0 - b2**self.t) / (1.0 - b1**self.t)
         eps_hat = self.eps * math.sqrt(1.0 - b2**self.t)
+        fused = kernels.get()
         for k, g in grads.items():
             m, v, p = self.m[k], self.v[k], params[k]
+            if fused is not None and _fusable(p, g, m, v) and p.shape == g.shape:
+                # the 12 passes below as one loop, same float32 operations in the same order
+                f32 = np.float32
+                fused.adam(p.reshape(-1), g.reshape(-1), m.reshape(-1), v.reshape(-1),
+                           f32(1.0 - b1), f32(1.0 - b2), f32(step_size), f32(eps_hat))
+                continue
             tmp = self._scratch.get(k)
             if tmp is None or tmp.shape != p.shape or tmp.dtype != p.dtype:
                 tmp = self._scratch[k] = np.empty_like(p)
@@ -236,8 +279,12 @@ class Adam:
 
 def polyak_update(target: Params, online: Params, tau: float) -> None:
     """target <- tau * online + (1 - tau) * target, in place."""
+    fused = kernels.get()
     for k, p in online.items():
         t = target[k]
+        if fused is not None and _fusable(t, p) and t.shape == p.shape:
+            fused.polyak(t.reshape(-1), p.reshape(-1), np.float32(1.0 - tau))  # one pass, not three
+            continue
         # as (1 - tau) (target - online) + online: three in-place passes, no temporary
         t -= p
         t *= 1.0 - tau

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import checkpoint
+from . import checkpoint, kernels
 from .agent import Agent
 from .buffer import ReplayBuffer
 from .config import TrainConfig
@@ -411,7 +411,8 @@ class Trainer:
         resumed = self.step > 0
         if not self.quiet:
             extra = {"obs/act dims": f"{self.spaces['obs_dim']}/{self.spaces['act_dim']}",
-                     "alpha target": _fmt_target(agent.target), "run folder": str(self.run_dir)}
+                     "alpha target": _fmt_target(agent.target), "kernels": kernels.backend(),
+                     "run folder": str(self.run_dir)}
             if resumed:
                 extra["resumed at step"] = f"{self.step:,}" + (" (mid-episode: a fresh episode starts)"
                                                               if self.resumed_mid_episode else "")

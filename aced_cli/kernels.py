@@ -1,0 +1,132 @@
+"""Optional fused kernels: the update's largest elementwise passes, compiled by numba.
+
+NumPy runs every elementwise operation as its own pass over memory: Adam is 12
+passes over each parameter array, a hidden layer's bias and ReLU are 2, the ReLU's
+backward mask 2 plus a boolean temporary. Here each becomes one loop. With
+``pip install "aced-cli[fast]"`` (numba) the networks use them; without numba, or
+with ``ACED_NUMBA=0`` in the environment, they use the NumPy code in ``nn.py``.
+
+``nn.py`` stays the reference: every kernel does the same float32 operations in the
+same order as the NumPy code it replaces, so the two give bit-identical results
+(the tests check this on whole updates), and the same seed gives the same run with
+or without numba. Only float32 arrays take this path; float64 (the gradient
+checks) always runs the NumPy code.
+
+numba is imported on first use, not with the package, so ``aced --help`` stays fast.
+Compiled code is cached on disk (``cache=True``): the first run on a machine
+compiles for about a second, later ones load in about 0.3 s.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from types import SimpleNamespace
+
+import numpy as np
+
+ENV_SWITCH = "ACED_NUMBA"  # "0" turns the kernels off
+
+_loaded: SimpleNamespace | None = None
+_tried = False
+_enabled = os.environ.get(ENV_SWITCH, "1").strip().lower() not in ("0", "false", "no", "off")
+
+
+def get() -> SimpleNamespace | None:
+    """The compiled kernels, or None when numba is missing or the kernels are switched off."""
+    if not _enabled:
+        return None
+    if not _tried:
+        _load()
+    return _loaded
+
+
+def backend() -> str:
+    """What runs the elementwise passes: "numba X.Y.Z (fused kernels)" or "numpy"."""
+    k = get()
+    return f"numba {k.version} (fused kernels)" if k is not None else "numpy"
+
+
+def enabled() -> bool:
+    """Whether the kernels are switched on (they run only if numba is installed too)."""
+    return _enabled
+
+
+def available() -> bool:
+    """Whether numba is installed (whether or not the kernels are switched on)."""
+    with use(True):
+        return get() is not None
+
+
+@contextlib.contextmanager
+def use(enabled: bool):
+    """Switch the kernels on or off inside a block (tests and ``aced bench`` compare both)."""
+    global _enabled
+    before, _enabled = _enabled, bool(enabled)
+    try:
+        yield
+    finally:
+        _enabled = before
+
+
+def _load() -> None:
+    global _loaded, _tried
+    _tried = True
+    try:
+        import numba
+    except ImportError:
+        return
+    # error_model="numpy": IEEE division (inf, nan) as in NumPy, instead of Python's
+    # ZeroDivisionError check per element, which kept Adam's loop from vectorizing (4x slower)
+    jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+    _loaded = SimpleNamespace(version=numba.__version__, adam=jit(_adam), bias_relu=jit(_bias_relu),
+                              relu_backward=jit(_relu_backward), relu_backward_rows=jit(_relu_backward_rows),
+                              polyak=jit(_polyak))
+
+
+# ---------------------------------------------------------------------------
+# The kernels, as plain Python loops (numba compiles them). Arrays are C-contiguous
+# float32; the scalars are float32 too, so that no operation is done in float64.
+
+
+def _adam(p, g, m, v, c1, c2, step_size, eps_hat):
+    """nn.Adam.step on flat (P,) arrays: c1 = 1 - beta1, c2 = 1 - beta2, bias corrections folded."""
+    for i in range(p.size):
+        gi = g[i]
+        mi = m[i] + (gi - m[i]) * c1
+        vi = v[i] + (gi * gi - v[i]) * c2
+        m[i] = mi
+        v[i] = vi
+        p[i] -= (mi / (np.sqrt(vi) + eps_hat)) * step_size
+
+
+def _bias_relu(y, b):
+    """y = max(y + b, 0) in place; y (E, R, C), b (E, 1, C). NaN stays NaN, as in np.maximum."""
+    for e in range(y.shape[0]):
+        for r in range(y.shape[1]):
+            for c in range(y.shape[2]):
+                t = y[e, r, c] + b[e, 0, c]
+                y[e, r, c] = 0.0 if t < 0 else t
+
+
+def _relu_backward(h, d):
+    """d *= (h > 0) in place, on flat arrays of equal size."""
+    for i in range(d.size):
+        if not h[i] > 0:
+            d[i] *= 0.0  # not "= 0": a NaN stays NaN and -x gives -0, as in the NumPy product
+
+
+def _relu_backward_rows(h, rows, d):
+    """d *= (h[rows] > 0) in place, without gathering h[rows]; h (R, C), rows (S,), d (S, C)."""
+    for s in range(rows.size):
+        r = rows[s]
+        for c in range(d.shape[1]):
+            if not h[r, c] > 0:
+                d[s, c] *= 0.0
+
+
+def _polyak(t, p, keep):
+    """t = (t - p) * keep + p in place (keep = 1 - tau), on flat arrays."""
+    for i in range(t.size):
+        t[i] = (t[i] - p[i]) * keep + p[i]
+
