@@ -1,0 +1,210 @@
+"""The optional fused kernels (kernels.py) against the NumPy code they replace, bit for bit."""
+
+import os
+import subprocess
+import sys
+from collections import Counter
+
+import numpy as np
+import pytest
+
+from aced_cli import bench, checkpoint, kernels, nn
+from aced_cli.config import TrainConfig
+
+needs_numba = pytest.mark.skipif(not kernels.available(), reason="numba is not installed (aced-cli[fast])")
+KERNELS = ("adam", "bias_relu", "relu_backward", "relu_backward_rows", "polyak")
+
+
+@pytest.fixture
+def calls(monkeypatch):
+    """Counts the calls of each compiled kernel (numba on)."""
+    count = Counter()
+    loaded = kernels.get()
+    for name in KERNELS:
+        fn = getattr(loaded, name)
+
+        def spy(*args, _fn=fn, _name=name):
+            count[_name] += 1
+            return _fn(*args)
+
+        monkeypatch.setattr(loaded, name, spy)
+    return count
+
+
+def both(fn, *arrays):
+    """fn on copies of ``arrays`` with the kernels on, then off: the two lists of (modified) copies."""
+    out = []
+    for on in (True, False):
+        copies = [a.copy() for a in arrays]
+        with kernels.use(on):
+            fn(*copies)
+        out.append(copies)
+    return out
+
+
+def assert_same_bits(fused, reference):
+    for f, r in zip(fused, reference):
+        assert f.dtype == r.dtype and f.shape == r.shape
+        np.testing.assert_array_equal(f, r)  # NaN in the same places
+        np.testing.assert_array_equal(np.signbit(f), np.signbit(r))  # -0 where NumPy gives -0
+
+
+def awkward(rng, shape):
+    """float32 values with zeros of both signs, NaN, huge and tiny magnitudes mixed in."""
+    x = rng.standard_normal(shape).astype(np.float32)
+    flat = x.reshape(-1)
+    picks = rng.choice(flat.size, size=6 * (flat.size // 20), replace=False).reshape(6, -1)
+    flat[picks[0]], flat[picks[1]], flat[picks[2]] = 0.0, -0.0, np.nan
+    flat[picks[3]], flat[picks[4]], flat[picks[5]] = 3e38, 1e-39, -1e-30
+    return x
+
+
+@needs_numba
+@pytest.mark.parametrize("shape", [(37, 19), (2, 37, 19)])
+def test_bias_relu_matches_numpy(calls, shape):
+    rng = np.random.default_rng(0)
+    y = awkward(rng, shape)
+    b = rng.standard_normal((shape[0], 1, shape[-1]) if len(shape) == 3 else shape[-1:]).astype(np.float32)
+    y.reshape(-1, shape[-1])[:5] = -b.reshape(-1, shape[-1])[0]  # rows where y + b is exactly 0
+    fused, ref = both(nn.bias_relu, y, b)
+    assert calls["bias_relu"] == 1
+    assert_same_bits(fused, ref)
+
+
+@needs_numba
+def test_relu_backward_matches_numpy(calls):
+    rng = np.random.default_rng(1)
+    h, d = awkward(rng, (2, 41, 23)), awkward(rng, (2, 41, 23))
+    fused, ref = both(nn.relu_backward, h, d)
+    assert calls["relu_backward"] == 1
+    assert_same_bits(fused, ref)
+    assert np.isnan(fused[1]).any() and (np.signbit(fused[1]) & (fused[1] == 0)).any()  # the cases were there
+
+
+@needs_numba
+def test_relu_backward_of_selected_rows_matches_numpy(calls):
+    rng = np.random.default_rng(2)
+    h = awkward(rng, (50, 17))
+    rows = np.flatnonzero(rng.random(50) < 0.4)
+    d = awkward(rng, (rows.size, 17))
+    fused, ref = both(lambda h_, d_: nn._relu_backward_rows(h_, rows, d_), h, d)
+    assert calls["relu_backward_rows"] == 1
+    assert_same_bits(fused, ref)
+
+
+@needs_numba
+def test_adam_matches_numpy_over_many_steps(calls):
+    """Ensemble weights, biases, a vector and a float64 scalar (which always takes the NumPy path)."""
+    shapes = {"W": (2, 14, 9), "b": (2, 1, 9), "v": (9,)}
+    runs = []
+    for on in (True, False):
+        params = {k: np.random.default_rng(4).standard_normal(s).astype(np.float32) for k, s in shapes.items()}
+        params["log_alpha"] = np.zeros(1)
+        opt = nn.Adam(params, lr=1e-3)
+        grad_rng = np.random.default_rng(5)
+        with kernels.use(on):
+            for step in range(60):
+                grads = {k: (grad_rng.standard_normal(p.shape) * 10.0 ** grad_rng.integers(-8, 3)).astype(p.dtype)
+                         for k, p in params.items()}
+                if step % 7 == 0:
+                    grads["W"][0] = 0.0  # dead units: moments decay towards zero
+                opt.step(params, grads)
+        runs.append([*params.values(), *opt.m.values(), *opt.v.values()])
+    assert calls["adam"] == 60 * 3  # the float64 log alpha is not fused
+    assert_same_bits(*runs)
+
+
+@needs_numba
+def test_polyak_matches_numpy(calls):
+    rng = np.random.default_rng(6)
+    target = {"W": rng.standard_normal((2, 8, 5)).astype(np.float32), "b": rng.standard_normal(5).astype(np.float32)}
+    online = {k: rng.standard_normal(v.shape).astype(np.float32) for k, v in target.items()}
+    runs = []
+    for on in (True, False):
+        t = {k: v.copy() for k, v in target.items()}
+        with kernels.use(on):
+            for _ in range(25):
+                nn.polyak_update(t, online, 0.005)
+        runs.append(list(t.values()))
+    assert calls["polyak"] == 25 * 2
+    assert_same_bits(*runs)
+
+
+@needs_numba
+@pytest.mark.parametrize("overrides", [dict(policy="dm"), dict(policy="sg"), dict(policy="nn"), dict(policy="gm"),
+                                       dict(policy="sg", reg="entropy"), dict(policy="sg", n=8, n_q=2)],
+                         ids=["dm", "sg", "nn", "gm", "sac", "sg-n8-nq2"])
+def test_whole_updates_are_bit_identical_with_and_without_the_kernels(calls, overrides):
+    """Same seed, same run, numba or not: every array of the agent after 8 full-size updates."""
+    config = TrainConfig(**overrides)
+    states = []
+    for on in (True, False):
+        with kernels.use(on):
+            agent, batches, rng = bench.make_agent(config, 11, 3)
+            for i in range(8):
+                agent.update(batches[i % 4], rng)
+        states.append(agent.state_dict())
+    fused, ref = states
+    assert fused.keys() == ref.keys()
+    assert_same_bits([fused[k] for k in sorted(fused)], [ref[k] for k in sorted(ref)])
+    assert all(calls[name] > 0 for name in KERNELS)
+
+
+@needs_numba
+def test_other_arrays_take_the_numpy_path(calls):
+    """float64 and non-contiguous arrays are left to NumPy, with the same results as with the kernels off."""
+    rng = np.random.default_rng(7)
+    h64, d64 = rng.standard_normal((2, 6, 5)), rng.standard_normal((2, 6, 5))
+    h_t = rng.standard_normal((5, 6)).astype(np.float32).T  # a transposed view
+    d_t = rng.standard_normal((6, 5)).astype(np.float32)
+    y_t = rng.standard_normal((5, 6)).astype(np.float32).T
+    b = rng.standard_normal(5).astype(np.float32)
+    for fn, arrays in ((nn.relu_backward, (h64, d64)), (nn.relu_backward, (h_t, d_t)), (nn.bias_relu, (y_t, b))):
+        on, off = [], []
+        for out, flag in ((on, True), (off, False)):
+            copies = [np.array(a, order="K") if a.flags.c_contiguous else a.copy(order="F") for a in arrays]
+            with kernels.use(flag):
+                fn(*copies)
+            out.extend(copies)
+        assert_same_bits(on, off)
+    assert sum(calls.values()) == 0
+
+
+def test_without_numba_everything_runs_on_numpy(monkeypatch):
+    monkeypatch.setitem(sys.modules, "numba", None)  # "import numba" now raises ImportError
+    monkeypatch.setattr(kernels, "_tried", False)
+    monkeypatch.setattr(kernels, "_loaded", None)
+    with kernels.use(True):
+        assert kernels.get() is None and kernels.backend() == "numpy" and not kernels.available()
+        agent, batches, rng = bench.make_agent(TrainConfig(hidden=(8, 8), batch_size=16), 3, 1)
+        metrics = agent.update(batches[0], rng)
+    assert np.isfinite(metrics["q_loss"])
+
+
+def test_the_environment_switch_turns_the_kernels_off():
+    code = "from aced_cli import kernels; print(kernels.backend())"
+    env = {**os.environ, kernels.ENV_SWITCH: "0"}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "numpy"
+
+
+def test_runs_record_what_ran_the_kernels():
+    assert checkpoint.library_versions()["kernels"] == kernels.backend()
+    assert kernels.backend().startswith("numba ") == kernels.available()
+
+
+@needs_numba
+def test_bench_times_the_default_update_without_the_kernels_too():
+    configs = {"dm": TrainConfig(hidden=(8, 8), batch_size=16), "dm numpy": TrainConfig(hidden=(8, 8), batch_size=16)}
+    count = Counter()
+    real = kernels.get
+
+    def counting_get():
+        k = real()
+        count["on" if k is not None else "off"] += 1
+        return k
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(kernels, "get", counting_get)
+        rates = bench.update_rates(configs, 3, 1, updates=2, rounds=1, numpy_only=("dm numpy",))
+    assert rates.keys() == configs.keys() and count["on"] > 0 and count["off"] > 0
