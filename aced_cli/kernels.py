@@ -14,13 +14,15 @@ checks) always runs the NumPy code.
 
 numba is imported on first use, not with the package, so ``aced --help`` stays fast.
 Compiled code is cached on disk (``cache=True``): the first run on a machine
-compiles for about a second, later ones load in about 0.3 s.
+compiles for about a second, later ones load in about 0.3 s. numba and LLVM add
+about 110 MiB to the resident memory of a run.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import warnings
 from types import SimpleNamespace
 
 import numpy as np
@@ -74,14 +76,25 @@ def _load() -> None:
     _tried = True
     try:
         import numba
-    except ImportError:
+    except ImportError:  # not installed, or an installed numba that refuses this NumPy
         return
-    # error_model="numpy": IEEE division (inf, nan) as in NumPy, instead of Python's
-    # ZeroDivisionError check per element, which kept Adam's loop from vectorizing (4x slower)
-    jit = numba.njit(cache=True, nogil=True, error_model="numpy")
-    _loaded = SimpleNamespace(version=numba.__version__, adam=jit(_adam), bias_relu=jit(_bias_relu),
-                              relu_backward=jit(_relu_backward), relu_backward_rows=jit(_relu_backward_rows),
-                              polyak=jit(_polyak))
+    f4, vec, mat, cube = numba.float32, numba.float32[::1], numba.float32[:, ::1], numba.float32[:, :, ::1]
+    signatures = {"adam": (_adam, numba.void(vec, vec, vec, vec, f4, f4, f4, f4)),
+                  "bias_relu": (_bias_relu, numba.void(cube, cube)),
+                  "relu_backward": (_relu_backward, numba.void(vec, vec)),
+                  "relu_backward_rows": (_relu_backward_rows, numba.void(mat, numba.intp[::1], mat)),
+                  "polyak": (_polyak, numba.void(vec, vec, f4))}
+    try:
+        # compiled here, at the first use, for the one signature each (or loaded from the disk cache);
+        # error_model="numpy": IEEE division as in NumPy, instead of Python's ZeroDivisionError check
+        # per element, which kept Adam's loop from vectorizing (4x slower)
+        compiled = {name: numba.njit(sig, cache=True, nogil=True, error_model="numpy")(fn)
+                    for name, (fn, sig) in signatures.items()}
+    except Exception as exc:  # a numba that cannot compile here: the NumPy code still can
+        warnings.warn(f"numba {numba.__version__} could not compile the fused kernels ({exc}); "
+                      "using NumPy instead", RuntimeWarning, stacklevel=3)
+        return
+    _loaded = SimpleNamespace(version=numba.__version__, **compiled)
 
 
 # ---------------------------------------------------------------------------

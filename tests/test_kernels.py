@@ -208,3 +208,18 @@ def test_bench_times_the_default_update_without_the_kernels_too():
         mp.setattr(kernels, "get", counting_get)
         rates = bench.update_rates(configs, 3, 1, updates=2, rounds=1, numpy_only=("dm numpy",))
     assert rates.keys() == configs.keys() and count["on"] > 0 and count["off"] > 0
+
+
+@needs_numba
+def test_a_numba_that_cannot_compile_warns_and_leaves_numpy(monkeypatch):
+    import numba
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("no LLVM target for this CPU")
+
+    monkeypatch.setattr(numba, "njit", broken)
+    monkeypatch.setattr(kernels, "_tried", False)
+    monkeypatch.setattr(kernels, "_loaded", None)
+    with kernels.use(True), pytest.warns(RuntimeWarning, match="could not compile the fused kernels.*no LLVM target"):
+        assert kernels.get() is None
+    assert kernels.backend() == "numpy"
