@@ -198,7 +198,7 @@ def backward_input_selected(params: Params, cache: list[np.ndarray], member: np.
 def _relu_backward_rows(h: np.ndarray, rows: np.ndarray, d: np.ndarray) -> None:
     """d *= h[rows] > 0 in place: the ReLU backward of a subset of the rows of h (R, C)."""
     k = kernels.get()
-    if k is not None and _fusable(h, d):
+    if k is not None and _fusable(h, d) and rows.dtype == np.intp and rows.flags.c_contiguous:
         k.relu_backward_rows(h, rows, d)  # reads h's rows in place: no gathered copy, no boolean temporary
     else:
         d *= h[rows] > 0
