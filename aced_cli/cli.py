@@ -205,7 +205,11 @@ def bench(
     memory: bool = typer.Option(True, "--memory/--no-memory", help="also measure the peak RSS of a run"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object instead of a table"),
 ):
-    """Measure speed in one sitting: updates/s per variant, training-loop steps/s, the matmul ceiling, memory."""
+    """Measure speed in one sitting: updates/s per variant, training-loop steps/s, the matmul ceiling, memory.
+
+    With numba installed (aced-cli[fast]) the fused kernels run, and the default update is
+    also timed without them; ACED_NUMBA=0 in the environment times pure NumPy throughout.
+    """
     from rich.console import Console
 
     from . import bench as benchmark
