@@ -83,6 +83,7 @@ def _load() -> None:
                   "bias_relu": (_bias_relu, numba.void(cube, cube)),
                   "relu_backward": (_relu_backward, numba.void(vec, vec)),
                   "relu_backward_rows": (_relu_backward_rows, numba.void(mat, numba.intp[::1], mat)),
+                  "outer_relu_rows": (_outer_relu_rows, numba.void(vec, vec, mat, numba.intp[::1], mat)),
                   "polyak": (_polyak, numba.void(vec, vec, f4))}
     try:
         # compiled here, at the first use, for the one signature each (or loaded from the disk cache);
@@ -136,6 +137,16 @@ def _relu_backward_rows(h, rows, d):
         for c in range(d.shape[1]):
             if not h[r, c] > 0:
                 d[s, c] *= 0.0
+
+
+def _outer_relu_rows(dy, w, h, rows, out):
+    """out = (dy w^T) * (h[rows] > 0): dy (S,), w (C,), h (R, C), rows (S,), out (S, C).
+    The input gradient of a one-output layer through the ReLU below it."""
+    for s in range(rows.size):
+        r, g = rows[s], dy[s]
+        for c in range(w.size):
+            v = g * w[c]
+            out[s, c] = v if h[r, c] > 0 else v * 0.0
 
 
 def _polyak(t, p, keep):

@@ -109,6 +109,27 @@ def _times_transpose(dy: np.ndarray, W: np.ndarray) -> np.ndarray:
     return np.matmul(dy, np.swapaxes(W, -1, -2))
 
 
+def _times_transpose_relu(dy: np.ndarray, W: np.ndarray, h: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+    """relu_backward(h, dy W^T): the gradient at the pre-activation of the ReLU layer below,
+    whose output h is this layer's input. With ``rows``, dy holds only those rows of h."""
+    k = kernels.get()
+    if (k is not None and W.shape[-1] == 1 and h.ndim == W.ndim and _fusable(dy, W, h)
+            and (rows is None or (rows.dtype == np.intp and rows.flags.c_contiguous))):
+        # a one-output layer (a critic's last): the outer product and the ReLU mask in one pass
+        members, (n_rows, n_in) = (W.shape[0] if W.ndim == 3 else 1), h.shape[-2:]
+        picked = np.arange(dy.shape[-2]) if rows is None else rows
+        dy2, w2, h3 = dy.reshape(members, -1), W.reshape(members, n_in), h.reshape(members, n_rows, n_in)
+        out = np.empty((members, picked.size, n_in), dtype=np.float32)
+        for e in range(members):
+            k.outer_relu_rows(dy2[e], w2[e], h3[e], picked, out[e])
+        return out.reshape(dy.shape[:-1] + (n_in,))
+    d = _times_transpose(dy, W)
+    if rows is None:
+        return relu_backward(h, d)
+    _relu_backward_rows(h, rows, d)
+    return d
+
+
 def bias_relu(y: np.ndarray, b: np.ndarray) -> np.ndarray:
     """y = relu(y + b) in place: a hidden layer after its matmul. y (B, out) or (E, B, out)."""
     k = kernels.get()
@@ -165,11 +186,14 @@ def backward(
     grads: Params = {}
     d = dy
     for i in reversed(range(num_layers(params))):
-        d, dW, db = dense_backward(params[f"W{i}"], cache[i], d, param_grads, input_grad=i > 0 or input_grad)
+        W = params[f"W{i}"]
+        if i > 0:  # the input is the ReLU output cache[i]: dx goes through its mask
+            _, dW, db = dense_backward(W, cache[i], d, param_grads, input_grad=False)
+            d = _times_transpose_relu(d, W, cache[i])
+        else:
+            d, dW, db = dense_backward(W, cache[0], d, param_grads, input_grad=input_grad)
         if param_grads:
             grads[f"W{i}"], grads[f"b{i}"] = dW, db
-        if i > 0:
-            d = relu_backward(cache[i], d)
     return d, grads
 
 
@@ -188,9 +212,9 @@ def backward_input_selected(params: Params, cache: list[np.ndarray], member: np.
         rows = np.flatnonzero(member == e)
         d = dy[rows]
         for i in reversed(range(n)):
-            d = _times_transpose(d, params[f"W{i}"][e])
-            if i > 0:
-                _relu_backward_rows(cache[i][e], rows, d)  # the ReLU mask of this member's rows
+            W = params[f"W{i}"][e]
+            # through the ReLU mask of this member's rows, down to the input
+            d = _times_transpose_relu(d, W, cache[i][e], rows) if i > 0 else _times_transpose(d, W)
         dx[rows] = d
     return dx
 

@@ -12,7 +12,7 @@ from aced_cli import bench, checkpoint, kernels, nn
 from aced_cli.config import TrainConfig
 
 needs_numba = pytest.mark.skipif(not kernels.available(), reason="numba is not installed (aced-cli[fast])")
-KERNELS = ("adam", "bias_relu", "relu_backward", "relu_backward_rows", "polyak")
+KERNELS = ("adam", "bias_relu", "relu_backward", "relu_backward_rows", "outer_relu_rows", "polyak")
 
 
 @pytest.fixture
@@ -36,7 +36,7 @@ def both(fn, *arrays):
     out = []
     for on in (True, False):
         copies = [a.copy() for a in arrays]
-        with kernels.use(on):
+        with kernels.use(on), np.errstate(all="ignore"):  # the huge values overflow, alike in both
             fn(*copies)
         out.append(copies)
     return out
@@ -90,6 +90,26 @@ def test_relu_backward_of_selected_rows_matches_numpy(calls):
     fused, ref = both(lambda h_, d_: nn._relu_backward_rows(h_, rows, d_), h, d)
     assert calls["relu_backward_rows"] == 1
     assert_same_bits(fused, ref)
+
+
+@needs_numba
+@pytest.mark.parametrize("selected", [False, True], ids=["all rows", "selected rows"])
+def test_one_output_layer_backward_through_the_relu_matches_numpy(calls, selected):
+    """dy W^T masked by the ReLU below, for a critic's last layer: a stacked pair, or one member's rows."""
+    rng = np.random.default_rng(8)
+    h = awkward(rng, (2, 40, 21))
+    if selected:
+        rows = np.flatnonzero(rng.random(40) < 0.5)
+        dy, W, h = awkward(rng, (rows.size, 1)), awkward(rng, (21, 1)), h[1]
+        fn = lambda dy_, W_, h_: out.append(nn._times_transpose_relu(dy_, W_, h_, rows))  # noqa: E731
+    else:
+        dy, W = awkward(rng, (2, 40, 1)), awkward(rng, (2, 21, 1))
+        fn = lambda dy_, W_, h_: out.append(nn._times_transpose_relu(dy_, W_, h_))  # noqa: E731
+    out = []
+    both(fn, dy, W, h)
+    assert calls["outer_relu_rows"] == (1 if selected else 2)
+    assert out[0].shape == out[1].shape == ((rows.size, 21) if selected else (2, 40, 21))
+    assert_same_bits([out[0]], [out[1]])
 
 
 @needs_numba
