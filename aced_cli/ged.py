@@ -22,6 +22,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from . import kernels
+
 EPS = 1e-6  # added to z in the pair term only (the authors' value): equal samples stay finite
 ACTION_CLIP = 1.0 - 1e-6  # actions are clipped to +-this before m and m' (log is singular at the ends)
 
@@ -344,8 +346,12 @@ def _pair_term(a: np.ndarray, phi: Phi, per_dim: bool, need_grad: bool = True):
     pair arrays are reused in place wherever the maths allows.
     """
     n_samples = a.shape[0]
-    diff = _pair_differences(a)  # (P, B, n)
     scale = 2.0 / (n_samples * (n_samples - 1))
+    fused = kernels.get()
+    if fused is not None and per_dim and isinstance(phi, PowerPhi) and phi.k in (0.5, 0.25) and \
+            type(a) is np.ndarray and a.dtype == np.float32 and a.flags.c_contiguous:
+        return _fused_power_pair_term(fused, a, phi, scale, need_grad)
+    diff = _pair_differences(a)  # (P, B, n)
     if per_dim:
         z = np.multiply(diff, diff, out=None if need_grad else diff)  # the value alone may overwrite diff
     else:
@@ -361,6 +367,24 @@ def _pair_term(a: np.ndarray, phi: Phi, per_dim: bool, need_grad: bool = True):
     else:
         derivs = derivs[..., None] * diff
     return value, _to_samples(derivs, n_samples, 2.0 * scale)
+
+
+def _fused_power_pair_term(fused, a: np.ndarray, phi: "PowerPhi", scale: float, need_grad: bool):
+    """``_pair_term`` for power-0.5 and power-0.25 (sqrt only) per dimension, by one compiled loop.
+
+    The same float32 operations in the same order as the NumPy code above, so the same bits,
+    without the (P, B, n) pair arrays: at N = 32 (B = 256, n = 3) the value and gradient take
+    0.44 ms instead of 1.25, the value alone 0.27 instead of 0.57.
+    """
+    n_samples, batch, n_dim = a.shape
+    flat = a.reshape(n_samples, batch * n_dim)
+    sums = np.empty(batch * n_dim, dtype=np.float32)  # phi summed over the pairs, per (state, dimension)
+    grad = np.empty_like(flat) if need_grad else np.empty((0, 0), dtype=np.float32)
+    block = np.empty((n_samples - 1, flat.shape[1]) if need_grad else (0, 0), dtype=np.float32)
+    f32 = np.float32
+    fused.power_pairs(flat, phi.k == 0.25, f32(EPS), f32(phi.k), f32(2.0 * scale), need_grad, sums, grad, block)
+    value = scale * sums.reshape(batch, n_dim).sum(axis=-1)
+    return value, grad.reshape(a.shape) if need_grad else None
 
 
 # ---------------------------------------------------------------------------

@@ -2,12 +2,13 @@
 
 NumPy runs every elementwise operation as its own pass over memory: Adam is 12
 passes over each parameter array, a hidden layer's bias and ReLU are 2, the ReLU's
-backward mask 2 plus a boolean temporary. Here each becomes one loop. With
+backward mask 2 plus a boolean temporary, the regularizer's pair term about 10 over
+(P, B, n) pair arrays (496 pairs per state at N = 32). Here each becomes one loop. With
 ``pip install "aced-cli[fast]"`` (numba) the networks use them; without numba, or
 with ``ACED_NUMBA=0`` in the environment, they use the NumPy code in ``nn.py``.
 
-``nn.py`` stays the reference: every kernel does the same float32 operations in the
-same order as the NumPy code it replaces, so the two give bit-identical results
+``nn.py`` and ``ged.py`` stay the reference: every kernel does the same float32
+operations in the same order as the NumPy code it replaces, so the two give bit-identical results
 (the tests check this on whole updates), and the same seed gives the same run with
 or without numba. Only float32 arrays take this path; float64 (the gradient
 checks) always runs the NumPy code.
@@ -84,7 +85,9 @@ def _load() -> None:
                   "relu_backward": (_relu_backward, numba.void(vec, vec)),
                   "relu_backward_rows": (_relu_backward_rows, numba.void(mat, numba.intp[::1], mat)),
                   "outer_relu_rows": (_outer_relu_rows, numba.void(vec, vec, mat, numba.intp[::1], mat)),
-                  "polyak": (_polyak, numba.void(vec, vec, f4))}
+                  "polyak": (_polyak, numba.void(vec, vec, f4)),
+                  "power_pairs": (_power_pairs, numba.void(mat, numba.boolean, f4, f4, f4, numba.boolean,
+                                                           vec, mat, mat))}
     try:
         # compiled here, at the first use, for the one signature each (or loaded from the disk cache);
         # error_model="numpy": IEEE division as in NumPy, instead of Python's ZeroDivisionError check
@@ -154,3 +157,41 @@ def _polyak(t, p, keep):
     for i in range(t.size):
         t[i] = (t[i] - p[i]) * keep + p[i]
 
+
+def _power_pairs(a, quarter, eps, k, factor, need_grad, sums, grad, block):
+    """ged._pair_term for phi = power-0.25 (``quarter``) or power-0.5, per dimension.
+
+    a (N, M): the N samples of M = B n (state, dimension) columns. Pairs i < j in the
+    offset-block order of ``ged._offset_blocks``. sums (M,) gets sum over pairs of
+    phi(z), z = (a_i - a_j)^2 + eps; grad (N, M) gets factor * sum over pairs of
+    +-phi'(z) 2 (a_i - a_j) / 2 as ``ged._to_samples`` adds them; block (N-1, M) is scratch.
+    """
+    n, m = a.shape
+    for c in range(m):
+        sums[c] = 0.0
+    if need_grad:
+        for i in range(n):
+            for c in range(m):
+                grad[i, c] = 0.0
+    for off in range(1, n):
+        for i in range(n - off):
+            for c in range(m):
+                d = a[i, c] - a[i + off, c]
+                z = d * d + eps
+                v = np.sqrt(z)
+                if quarter:
+                    v = np.sqrt(v)
+                sums[c] += v
+                if need_grad:
+                    block[i, c] = ((v / z) * k) * d  # phi'(z) (a_i - a_j), phi' = k phi / z
+        if need_grad:
+            # as in _to_samples, where sample j gets +g(j, j + off) before -g(j - off, j):
+            # visiting i downwards keeps that order in one pass
+            for i in range(n - off - 1, -1, -1):
+                for c in range(m):
+                    grad[i, c] += block[i, c]
+                    grad[i + off, c] -= block[i, c]
+    if need_grad:
+        for i in range(n):
+            for c in range(m):
+                grad[i, c] *= factor

@@ -8,11 +8,11 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from aced_cli import bench, checkpoint, kernels, nn
+from aced_cli import bench, checkpoint, ged, kernels, nn
 from aced_cli.config import TrainConfig
 
 needs_numba = pytest.mark.skipif(not kernels.available(), reason="numba is not installed (aced-cli[fast])")
-KERNELS = ("adam", "bias_relu", "relu_backward", "relu_backward_rows", "outer_relu_rows", "polyak")
+KERNELS = ("adam", "bias_relu", "relu_backward", "relu_backward_rows", "outer_relu_rows", "polyak", "power_pairs")
 
 
 @pytest.fixture
@@ -167,7 +167,39 @@ def test_whole_updates_are_bit_identical_with_and_without_the_kernels(calls, ove
     fused, ref = states
     assert fused.keys() == ref.keys()
     assert_same_bits([fused[k] for k in sorted(fused)], [ref[k] for k in sorted(ref)])
-    assert all(calls[name] > 0 for name in KERNELS)
+    no_pairs = overrides.get("reg") == "entropy"  # SAC has no pair term
+    assert all(calls[name] > 0 for name in KERNELS if not (no_pairs and name == "power_pairs"))
+
+
+@needs_numba
+@pytest.mark.parametrize("n_samples", [2, 3, 7, 32])
+@pytest.mark.parametrize("phi", ["power-0.25", "power-0.5"])
+@pytest.mark.parametrize("need_grad", [True, False])
+def test_the_power_pair_term_matches_numpy(calls, n_samples, phi, need_grad):
+    """The regularizer's value and gradient, with equal samples and samples at the bounds mixed in."""
+    rng = np.random.default_rng(9)
+    a = np.tanh(2.0 * rng.standard_normal((n_samples, 64, 3))).astype(np.float32)
+    a[1, :4] = a[0, :4]  # equal pairs: z = eps
+    a[-1, 4:8] = 1.0
+    out = []
+    for on in (True, False):
+        with kernels.use(on):
+            out.append(ged.regularizer_value_and_grad(a, phi, need_grad=need_grad, dtype=np.float32))
+    assert calls["power_pairs"] == 1
+    assert_same_bits([out[0][0]], [out[1][0]])
+    if need_grad:
+        assert_same_bits([out[0][1]], [out[1][1]])
+    else:
+        assert out[0][1] is None and out[1][1] is None
+
+
+@needs_numba
+@pytest.mark.parametrize("phi, per_dim, dtype", [("log", True, np.float32), ("power-0.3", True, np.float32),
+                                                 ("power-0.25", False, np.float32), ("power-0.25", True, np.float64)])
+def test_other_pair_terms_take_the_numpy_path(calls, phi, per_dim, dtype):
+    a = np.tanh(np.random.default_rng(10).standard_normal((4, 8, 2)))
+    ged.regularizer_value_and_grad(a, phi, per_dim=per_dim, rng=np.random.default_rng(0), dtype=dtype)
+    assert calls["power_pairs"] == 0
 
 
 @needs_numba
