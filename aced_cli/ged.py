@@ -348,8 +348,7 @@ def _pair_term(a: np.ndarray, phi: Phi, per_dim: bool, need_grad: bool = True):
     n_samples = a.shape[0]
     scale = 2.0 / (n_samples * (n_samples - 1))
     fused = kernels.get()
-    if fused is not None and per_dim and isinstance(phi, PowerPhi) and phi.k in (0.5, 0.25) and \
-            type(a) is np.ndarray and a.dtype == np.float32 and a.flags.c_contiguous:
+    if fused is not None and per_dim and _fused_power(phi, a):
         return _fused_power_pair_term(fused, a, phi, scale, need_grad)
     diff = _pair_differences(a)  # (P, B, n)
     if per_dim:
@@ -369,18 +368,33 @@ def _pair_term(a: np.ndarray, phi: Phi, per_dim: bool, need_grad: bool = True):
     return value, _to_samples(derivs, n_samples, 2.0 * scale)
 
 
+_EMPTY32 = np.empty((0, 0), dtype=np.float32)
+
+
+def _fused_power(phi: Phi, a: np.ndarray) -> bool:
+    """Whether the fused pair term applies: power-0.5 or power-0.25 (sqrt only) on plain float32 samples."""
+    return (isinstance(phi, PowerPhi) and phi.k in (0.5, 0.25) and type(a) is np.ndarray
+            and a.dtype == np.float32 and a.flags.c_contiguous)
+
+
+def _fused_quarter(phi: Phi, a: np.ndarray) -> bool:
+    """Whether the fused uniform term applies: power-0.25, whose closed form needs sqrt only."""
+    return _fused_power(phi, a) and phi.k == 0.25
+
+
 def _fused_power_pair_term(fused, a: np.ndarray, phi: "PowerPhi", scale: float, need_grad: bool):
     """``_pair_term`` for power-0.5 and power-0.25 (sqrt only) per dimension, by one compiled loop.
 
     The same float32 operations in the same order as the NumPy code above, so the same bits,
-    without the (P, B, n) pair arrays: at N = 32 (B = 256, n = 3) the value and gradient take
-    0.44 ms instead of 1.25, the value alone 0.27 instead of 0.57.
+    without the (P, B, n) pair arrays. With the fused uniform term too, the regularizer at
+    N = 32 (B = 256, n = 3) takes 0.37 ms instead of 1.18 for its value and gradient, 0.22
+    instead of 0.56 for its value alone.
     """
     n_samples, batch, n_dim = a.shape
     flat = a.reshape(n_samples, batch * n_dim)
     sums = np.empty(batch * n_dim, dtype=np.float32)  # phi summed over the pairs, per (state, dimension)
-    grad = np.empty_like(flat) if need_grad else np.empty((0, 0), dtype=np.float32)
-    block = np.empty((n_samples - 1, flat.shape[1]) if need_grad else (0, 0), dtype=np.float32)
+    grad = np.empty_like(flat) if need_grad else _EMPTY32
+    block = np.empty((n_samples - 1, flat.shape[1]), dtype=np.float32) if need_grad else _EMPTY32
     f32 = np.float32
     fused.power_pairs(flat, phi.k == 0.25, f32(EPS), f32(phi.k), f32(2.0 * scale), need_grad, sums, grad, block)
     value = scale * sums.reshape(batch, n_dim).sum(axis=-1)
@@ -416,10 +430,19 @@ def regularizer_value_and_grad(
     n_samples, batch, n_dim = a.shape
     value, grad = _pair_term(a, phi, per_dim, need_grad)
     if per_dim:
-        means, derivs = phi.uniform_mean_and_deriv(np.clip(a, -ACTION_CLIP, ACTION_CLIP), need_grad)
-        value += (-2.0 / n_samples) * _sum_samples(means)
-        if need_grad:
-            grad += (-2.0 / n_samples) * derivs
+        fused = kernels.get()
+        if fused is not None and _fused_quarter(phi, a) and (grad is None or grad.flags.c_contiguous):
+            # the clip, m, m' and their sums below in one loop, m' added into grad (same bits)
+            mean_sums = np.empty(batch * n_dim, dtype=np.float32)
+            fused.quarter_uniform(a.reshape(n_samples, -1), np.float32(ACTION_CLIP), np.float32(-2.0 / n_samples),
+                                  need_grad, mean_sums, grad.reshape(n_samples, -1) if need_grad else _EMPTY32)
+            mean_sums = mean_sums.reshape(batch, n_dim)
+        else:
+            means, derivs = phi.uniform_mean_and_deriv(np.clip(a, -ACTION_CLIP, ACTION_CLIP), need_grad)
+            mean_sums = means.sum(axis=0)
+            if need_grad:
+                grad += (-2.0 / n_samples) * derivs
+        value += (-2.0 / n_samples) * mean_sums.sum(axis=-1)
         value += n_dim * phi.uniform_pair_mean()
     else:
         if rng is None:

@@ -87,7 +87,8 @@ def _load() -> None:
                   "outer_relu_rows": (_outer_relu_rows, numba.void(vec, vec, mat, numba.intp[::1], mat)),
                   "polyak": (_polyak, numba.void(vec, vec, f4)),
                   "power_pairs": (_power_pairs, numba.void(mat, numba.boolean, f4, f4, f4, numba.boolean,
-                                                           vec, mat, mat))}
+                                                           vec, mat, mat)),
+                  "quarter_uniform": (_quarter_uniform, numba.void(mat, f4, f4, numba.boolean, vec, mat))}
     try:
         # compiled here, at the first use, for the one signature each (or loaded from the disk cache);
         # error_model="numpy": IEEE division as in NumPy, instead of Python's ZeroDivisionError check
@@ -195,3 +196,27 @@ def _power_pairs(a, quarter, eps, k, factor, need_grad, sums, grad, block):
         for i in range(n):
             for c in range(m):
                 grad[i, c] *= factor
+
+
+def _quarter_uniform(a, clip, weight, need_grad, sums, grad):
+    """The uniform term of ged.regularizer_value_and_grad for power-0.25, per dimension.
+
+    a (N, M) clipped to +-clip; m(x) = ((1+x)^1.5 + (1-x)^1.5) / 3 summed over the N
+    samples into sums (M,); grad (N, M) += weight * m'(x), m'(x) = ((1+x)^0.5 - (1-x)^0.5) / 2.
+    """
+    one, half, three = np.float32(1.0), np.float32(0.5), np.float32(3.0)
+    n, m = a.shape
+    for c in range(m):
+        sums[c] = 0.0
+    for i in range(n):
+        for c in range(m):
+            x = a[i, c]
+            if x < -clip:  # as np.clip, which keeps a NaN
+                x = -clip
+            elif x > clip:
+                x = clip
+            plus, minus = one + x, one - x
+            root_plus, root_minus = np.sqrt(plus), np.sqrt(minus)
+            sums[c] += (plus * root_plus + minus * root_minus) / three
+            if need_grad:
+                grad[i, c] += weight * (half * (root_plus - root_minus))

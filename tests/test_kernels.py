@@ -12,7 +12,8 @@ from aced_cli import bench, checkpoint, ged, kernels, nn
 from aced_cli.config import TrainConfig
 
 needs_numba = pytest.mark.skipif(not kernels.available(), reason="numba is not installed (aced-cli[fast])")
-KERNELS = ("adam", "bias_relu", "relu_backward", "relu_backward_rows", "outer_relu_rows", "polyak", "power_pairs")
+KERNELS = ("adam", "bias_relu", "relu_backward", "relu_backward_rows", "outer_relu_rows", "polyak", "power_pairs",
+           "quarter_uniform")
 
 
 @pytest.fixture
@@ -167,8 +168,8 @@ def test_whole_updates_are_bit_identical_with_and_without_the_kernels(calls, ove
     fused, ref = states
     assert fused.keys() == ref.keys()
     assert_same_bits([fused[k] for k in sorted(fused)], [ref[k] for k in sorted(ref)])
-    no_pairs = overrides.get("reg") == "entropy"  # SAC has no pair term
-    assert all(calls[name] > 0 for name in KERNELS if not (no_pairs and name == "power_pairs"))
+    no_ged = overrides.get("reg") == "entropy"  # SAC has no GED regularizer
+    assert all(calls[name] > 0 for name in KERNELS if not (no_ged and name in ("power_pairs", "quarter_uniform")))
 
 
 @needs_numba
@@ -180,12 +181,14 @@ def test_the_power_pair_term_matches_numpy(calls, n_samples, phi, need_grad):
     rng = np.random.default_rng(9)
     a = np.tanh(2.0 * rng.standard_normal((n_samples, 64, 3))).astype(np.float32)
     a[1, :4] = a[0, :4]  # equal pairs: z = eps
-    a[-1, 4:8] = 1.0
+    a[-1, 4:8] = 1.0  # clipped before the uniform term
+    a[0, 8, 0] = np.nan  # a diverged action: NaN for its state (alike in both), the others stay finite
     out = []
     for on in (True, False):
-        with kernels.use(on):
+        with kernels.use(on), np.errstate(invalid="ignore"):
             out.append(ged.regularizer_value_and_grad(a, phi, need_grad=need_grad, dtype=np.float32))
-    assert calls["power_pairs"] == 1
+    assert calls["power_pairs"] == 1 and calls["quarter_uniform"] == (phi == "power-0.25")
+    assert np.isnan(out[1][0][8]) and np.isfinite(out[1][0][9:]).all()
     assert_same_bits([out[0][0]], [out[1][0]])
     if need_grad:
         assert_same_bits([out[0][1]], [out[1][1]])
@@ -199,7 +202,7 @@ def test_the_power_pair_term_matches_numpy(calls, n_samples, phi, need_grad):
 def test_other_pair_terms_take_the_numpy_path(calls, phi, per_dim, dtype):
     a = np.tanh(np.random.default_rng(10).standard_normal((4, 8, 2)))
     ged.regularizer_value_and_grad(a, phi, per_dim=per_dim, rng=np.random.default_rng(0), dtype=dtype)
-    assert calls["power_pairs"] == 0
+    assert calls["power_pairs"] == calls["quarter_uniform"] == 0
 
 
 @needs_numba
