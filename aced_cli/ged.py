@@ -10,7 +10,9 @@ unbiased estimator of the paper's eq. (4):
     m(x) = E_{y~U[-1,1]} phi((x - y)^2),  const = n E_{y,y'~U[-1,1]} phi((y - y')^2).
 
 Everything here is vectorised over samples and states, in float64 unless a ``dtype`` says
-otherwise (the agent computes in its networks' float32).
+otherwise (the agent computes in its networks' float32). With numba installed, the float32
+pair and uniform terms of power-0.5 and power-0.25 run as fused loops (``kernels.py``)
+with bit-identical results; the NumPy code here is their reference.
 """
 
 from __future__ import annotations
