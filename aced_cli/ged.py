@@ -349,8 +349,8 @@ def _pair_term(a: np.ndarray, phi: Phi, per_dim: bool, need_grad: bool = True):
     """
     n_samples = a.shape[0]
     scale = 2.0 / (n_samples * (n_samples - 1))
-    fused = kernels.get()
-    if fused is not None and per_dim and _fused_power(phi, a):
+    fused = kernels.get() if per_dim and _fused_power(phi, a) else None  # float32 first: float64 never loads numba
+    if fused is not None:
         return _fused_power_pair_term(fused, a, phi, scale, need_grad)
     diff = _pair_differences(a)  # (P, B, n)
     if per_dim:
@@ -432,8 +432,8 @@ def regularizer_value_and_grad(
     n_samples, batch, n_dim = a.shape
     value, grad = _pair_term(a, phi, per_dim, need_grad)
     if per_dim:
-        fused = kernels.get()
-        if fused is not None and _fused_quarter(phi, a) and (grad is None or grad.flags.c_contiguous):
+        fused = kernels.get() if _fused_quarter(phi, a) and (grad is None or grad.flags.c_contiguous) else None
+        if fused is not None:
             # the clip, m, m' and their sums below in one loop, m' added into grad (same bits)
             mean_sums = np.empty(batch * n_dim, dtype=np.float32)
             fused.quarter_uniform(a.reshape(n_samples, -1), np.float32(ACTION_CLIP), np.float32(-2.0 / n_samples),

@@ -4,14 +4,14 @@ NumPy runs every elementwise operation as its own pass over memory: Adam is 12
 passes over each parameter array, a hidden layer's bias and ReLU are 2, the ReLU's
 backward mask 2 plus a boolean temporary, the regularizer's pair term about 10 over
 (P, B, n) pair arrays (496 pairs per state at N = 32). Here each becomes one loop. With
-``pip install "aced-cli[fast]"`` (numba) the networks use them; without numba, or
-with ``ACED_NUMBA=0`` in the environment, they use the NumPy code in ``nn.py``.
+``pip install "aced-cli[fast]"`` (numba) the networks and the regularizer use them;
+without numba, or with ``ACED_NUMBA=0`` in the environment, the NumPy code runs.
 
 ``nn.py`` and ``ged.py`` stay the reference: every kernel does the same float32
-operations in the same order as the NumPy code it replaces, so the two give bit-identical results
-(the tests check this on whole updates), and the same seed gives the same run with
-or without numba. Only float32 arrays take this path; float64 (the gradient
-checks) always runs the NumPy code.
+operations in the same order as the NumPy code it replaces, so the two give
+bit-identical results (the tests check this on whole updates), and the same seed gives
+the same run with or without numba. Only float32 arrays take this path; float64 work
+(the gradient checks, the bandit) always runs the NumPy code and never loads numba.
 
 numba is imported on first use, not with the package, so ``aced --help`` stays fast.
 Compiled code is cached on disk (``cache=True``): the first run on a machine

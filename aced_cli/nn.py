@@ -112,9 +112,8 @@ def _times_transpose(dy: np.ndarray, W: np.ndarray) -> np.ndarray:
 def _times_transpose_relu(dy: np.ndarray, W: np.ndarray, h: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
     """relu_backward(h, dy W^T): the gradient at the pre-activation of the ReLU layer below,
     whose output h is this layer's input. With ``rows``, dy holds only those rows of h."""
-    k = kernels.get()
-    if (k is not None and W.shape[-1] == 1 and h.ndim == W.ndim and _fusable(dy, W, h)
-            and (rows is None or (rows.dtype == np.intp and rows.flags.c_contiguous))):
+    k = _kernels_for(dy, W, h) if W.shape[-1] == 1 and h.ndim == W.ndim else None
+    if k is not None and (rows is None or (rows.dtype == np.intp and rows.flags.c_contiguous)):
         # a one-output layer (a critic's last): the outer product and the ReLU mask in one pass
         members, (n_rows, n_in) = (W.shape[0] if W.ndim == 3 else 1), h.shape[-2:]
         picked = np.arange(dy.shape[-2]) if rows is None else rows
@@ -132,9 +131,9 @@ def _times_transpose_relu(dy: np.ndarray, W: np.ndarray, h: np.ndarray, rows: np
 
 def bias_relu(y: np.ndarray, b: np.ndarray) -> np.ndarray:
     """y = relu(y + b) in place: a hidden layer after its matmul. y (B, out) or (E, B, out)."""
-    k = kernels.get()
     members = y.shape[0] if y.ndim == 3 else 1
-    if k is not None and _fusable(y, b) and b.size == members * y.shape[-1]:
+    k = _kernels_for(y, b)
+    if k is not None and b.size == members * y.shape[-1]:
         # one pass instead of two; as (E, B, out) and (E, 1, out) views
         k.bias_relu(y.reshape((members,) + y.shape[-2:]), b.reshape(members, 1, y.shape[-1]))
     else:
@@ -145,18 +144,21 @@ def bias_relu(y: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def relu_backward(h: np.ndarray, dh: np.ndarray) -> np.ndarray:
     """Gradient through h = relu(a), given the output h (in place on dh)."""
-    k = kernels.get()
-    if k is not None and h.shape == dh.shape and _fusable(h, dh):
+    k = _kernels_for(h, dh) if h.shape == dh.shape else None
+    if k is not None:
         k.relu_backward(h.reshape(-1), dh.reshape(-1))  # one pass, no boolean temporary
     else:
         dh *= h > 0
     return dh
 
 
-def _fusable(*arrays: np.ndarray) -> bool:
-    """Whether the fused kernels take these arrays: plain float32 C-contiguous ndarrays (so
-    that their reshapes are views, and the writes land in the arrays themselves)."""
-    return all(type(a) is np.ndarray and a.dtype == np.float32 and a.flags.c_contiguous for a in arrays)
+def _kernels_for(*arrays: np.ndarray):
+    """The fused kernels if they take these arrays, else None. They take plain float32
+    C-contiguous ndarrays (so that reshapes are views, and writes land in the arrays
+    themselves); this is checked first, so float64 work (the bandit) never loads numba."""
+    if all(type(a) is np.ndarray and a.dtype == np.float32 and a.flags.c_contiguous for a in arrays):
+        return kernels.get()
+    return None
 
 
 # ---------------------------------------------------------------------------
@@ -221,8 +223,8 @@ def backward_input_selected(params: Params, cache: list[np.ndarray], member: np.
 
 def _relu_backward_rows(h: np.ndarray, rows: np.ndarray, d: np.ndarray) -> None:
     """d *= h[rows] > 0 in place: the ReLU backward of a subset of the rows of h (R, C)."""
-    k = kernels.get()
-    if k is not None and _fusable(h, d) and rows.dtype == np.intp and rows.flags.c_contiguous:
+    k = _kernels_for(h, d) if rows.dtype == np.intp and rows.flags.c_contiguous else None
+    if k is not None:
         k.relu_backward_rows(h, rows, d)  # reads h's rows in place: no gathered copy, no boolean temporary
     else:
         d *= h[rows] > 0
@@ -256,10 +258,10 @@ class Adam:
         # scalars, so that float32 arrays stay float32 (NEP 50).
         step_size = self.lr * math.sqrt(1.0 - b2**self.t) / (1.0 - b1**self.t)
         eps_hat = self.eps * math.sqrt(1.0 - b2**self.t)
-        fused = kernels.get()
         for k, g in grads.items():
             m, v, p = self.m[k], self.v[k], params[k]
-            if fused is not None and _fusable(p, g, m, v) and p.shape == g.shape:
+            fused = _kernels_for(p, g, m, v) if p.shape == g.shape else None
+            if fused is not None:
                 # the 12 passes below as one loop, same float32 operations in the same order
                 f32 = np.float32
                 fused.adam(p.reshape(-1), g.reshape(-1), m.reshape(-1), v.reshape(-1),
@@ -303,10 +305,10 @@ class Adam:
 
 def polyak_update(target: Params, online: Params, tau: float) -> None:
     """target <- tau * online + (1 - tau) * target, in place."""
-    fused = kernels.get()
     for k, p in online.items():
         t = target[k]
-        if fused is not None and _fusable(t, p) and t.shape == p.shape:
+        fused = _kernels_for(t, p) if t.shape == p.shape else None
+        if fused is not None:
             fused.polyak(t.reshape(-1), p.reshape(-1), np.float32(1.0 - tau))  # one pass, not three
             continue
         # as (1 - tau) (target - online) + online: three in-place passes, no temporary

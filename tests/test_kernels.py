@@ -278,3 +278,16 @@ def test_a_numba_that_cannot_compile_warns_and_leaves_numpy(monkeypatch):
     with kernels.use(True), pytest.warns(RuntimeWarning, match="could not compile the fused kernels.*no LLVM target"):
         assert kernels.get() is None
     assert kernels.backend() == "numpy"
+
+
+def test_float64_work_never_loads_numba():
+    """The bandit and the gradient checks run in float64: they must not pay numba's start-up."""
+    code = ("import sys, numpy as np; from aced_cli import ged, nn\n"
+            "p = nn.init_mlp(np.random.default_rng(0), (3, 4, 1), dtype=np.float64)\n"
+            "y, cache = nn.forward(p, np.ones((2, 3)))\n"
+            "_, grads = nn.backward(p, cache, np.ones((2, 1)))\n"
+            "nn.Adam(p).step(p, grads); nn.polyak_update(p, grads, 0.5)\n"
+            "ged.regularizer_value_and_grad(np.zeros((4, 2, 1)), 'power-0.25')\n"
+            "print('numba' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
