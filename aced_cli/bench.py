@@ -61,15 +61,16 @@ def update_rates(configs: dict[str, TrainConfig], obs_dim: int, act_dim: int, up
     labels in ``numpy_only`` run with the fused kernels switched off.
     """
     setups = {label: make_agent(config, obs_dim, act_dim) for label, config in configs.items()}
+    fused = {label: kernels.enabled() and label not in numpy_only for label in configs}
     for label, (agent, batches, rng) in setups.items():
-        with kernels.use(kernels.enabled() and label not in numpy_only):
+        with kernels.use(fused[label]):
             for i in range(3):  # warm caches and the allocator
                 agent.update(batches[i % 4], rng)
     rates: dict[str, list[float]] = {label: [] for label in configs}
     with flush_denormals():  # as the trainer does
         for _ in range(rounds):
             for label, (agent, batches, rng) in setups.items():
-                with kernels.use(kernels.enabled() and label not in numpy_only):
+                with kernels.use(fused[label]):
                     t0 = time.perf_counter()
                     for i in range(updates):
                         agent.update(batches[i % 4], rng)

@@ -349,7 +349,7 @@ def _pair_term(a: np.ndarray, phi: Phi, per_dim: bool, need_grad: bool = True):
     """
     n_samples = a.shape[0]
     scale = 2.0 / (n_samples * (n_samples - 1))
-    fused = kernels.get() if per_dim and _fused_power(phi, a) else None  # float32 first: float64 never loads numba
+    fused = kernels.for_arrays(a) if per_dim and _sqrt_power(phi) else None
     if fused is not None:
         return _fused_power_pair_term(fused, a, phi, scale, need_grad)
     diff = _pair_differences(a)  # (P, B, n)
@@ -373,15 +373,9 @@ def _pair_term(a: np.ndarray, phi: Phi, per_dim: bool, need_grad: bool = True):
 _EMPTY32 = np.empty((0, 0), dtype=np.float32)
 
 
-def _fused_power(phi: Phi, a: np.ndarray) -> bool:
-    """Whether the fused pair term applies: power-0.5 or power-0.25 (sqrt only) on plain float32 samples."""
-    return (isinstance(phi, PowerPhi) and phi.k in (0.5, 0.25) and type(a) is np.ndarray
-            and a.dtype == np.float32 and a.flags.c_contiguous)
-
-
-def _fused_quarter(phi: Phi, a: np.ndarray) -> bool:
-    """Whether the fused uniform term applies: power-0.25, whose closed form needs sqrt only."""
-    return _fused_power(phi, a) and phi.k == 0.25
+def _sqrt_power(phi: Phi) -> bool:
+    """Whether the fused pair term takes phi: power-0.5 or power-0.25, which need square roots only."""
+    return isinstance(phi, PowerPhi) and phi.k in (0.5, 0.25)
 
 
 def _fused_power_pair_term(fused, a: np.ndarray, phi: "PowerPhi", scale: float, need_grad: bool):
@@ -432,7 +426,9 @@ def regularizer_value_and_grad(
     n_samples, batch, n_dim = a.shape
     value, grad = _pair_term(a, phi, per_dim, need_grad)
     if per_dim:
-        fused = kernels.get() if _fused_quarter(phi, a) and (grad is None or grad.flags.c_contiguous) else None
+        # power-0.25 only: its closed-form uniform term needs square roots only
+        quarter = isinstance(phi, PowerPhi) and phi.k == 0.25
+        fused = kernels.for_arrays(a, *([] if grad is None else [grad])) if quarter else None
         if fused is not None:
             # the clip, m, m' and their sums below in one loop, m' added into grad (same bits)
             mean_sums = np.empty(batch * n_dim, dtype=np.float32)

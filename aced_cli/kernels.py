@@ -44,6 +44,15 @@ def get() -> SimpleNamespace | None:
     return _loaded
 
 
+def for_arrays(*arrays: np.ndarray) -> SimpleNamespace | None:
+    """The kernels if they take these arrays, else None. They take plain float32 C-contiguous
+    ndarrays (so that reshapes are views, and writes land in the arrays themselves); this is
+    checked first, so float64 work (the bandit, the gradient checks) never loads numba."""
+    if all(type(a) is np.ndarray and a.dtype == np.float32 and a.flags.c_contiguous for a in arrays):
+        return get()
+    return None
+
+
 def backend() -> str:
     """What runs the elementwise passes: "numba X.Y.Z (fused kernels)" or "numpy"."""
     k = get()

@@ -112,7 +112,7 @@ def _times_transpose(dy: np.ndarray, W: np.ndarray) -> np.ndarray:
 def _times_transpose_relu(dy: np.ndarray, W: np.ndarray, h: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
     """relu_backward(h, dy W^T): the gradient at the pre-activation of the ReLU layer below,
     whose output h is this layer's input. With ``rows``, dy holds only those rows of h."""
-    k = _kernels_for(dy, W, h) if W.shape[-1] == 1 and h.ndim == W.ndim else None
+    k = kernels.for_arrays(dy, W, h) if W.shape[-1] == 1 and h.ndim == W.ndim else None
     if k is not None and (rows is None or (rows.dtype == np.intp and rows.flags.c_contiguous)):
         # a one-output layer (a critic's last): the outer product and the ReLU mask in one pass
         members, (n_rows, n_in) = (W.shape[0] if W.ndim == 3 else 1), h.shape[-2:]
@@ -132,7 +132,7 @@ def _times_transpose_relu(dy: np.ndarray, W: np.ndarray, h: np.ndarray, rows: np
 def bias_relu(y: np.ndarray, b: np.ndarray) -> np.ndarray:
     """y = relu(y + b) in place: a hidden layer after its matmul. y (B, out) or (E, B, out)."""
     members = y.shape[0] if y.ndim == 3 else 1
-    k = _kernels_for(y, b)
+    k = kernels.for_arrays(y, b)
     if k is not None and b.size == members * y.shape[-1]:
         # one pass instead of two; as (E, B, out) and (E, 1, out) views
         k.bias_relu(y.reshape((members,) + y.shape[-2:]), b.reshape(members, 1, y.shape[-1]))
@@ -144,21 +144,12 @@ def bias_relu(y: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def relu_backward(h: np.ndarray, dh: np.ndarray) -> np.ndarray:
     """Gradient through h = relu(a), given the output h (in place on dh)."""
-    k = _kernels_for(h, dh) if h.shape == dh.shape else None
+    k = kernels.for_arrays(h, dh) if h.shape == dh.shape else None
     if k is not None:
         k.relu_backward(h.reshape(-1), dh.reshape(-1))  # one pass, no boolean temporary
     else:
         dh *= h > 0
     return dh
-
-
-def _kernels_for(*arrays: np.ndarray):
-    """The fused kernels if they take these arrays, else None. They take plain float32
-    C-contiguous ndarrays (so that reshapes are views, and writes land in the arrays
-    themselves); this is checked first, so float64 work (the bandit) never loads numba."""
-    if all(type(a) is np.ndarray and a.dtype == np.float32 and a.flags.c_contiguous for a in arrays):
-        return kernels.get()
-    return None
 
 
 # ---------------------------------------------------------------------------
@@ -223,7 +214,7 @@ def backward_input_selected(params: Params, cache: list[np.ndarray], member: np.
 
 def _relu_backward_rows(h: np.ndarray, rows: np.ndarray, d: np.ndarray) -> None:
     """d *= h[rows] > 0 in place: the ReLU backward of a subset of the rows of h (R, C)."""
-    k = _kernels_for(h, d) if rows.dtype == np.intp and rows.flags.c_contiguous else None
+    k = kernels.for_arrays(h, d) if rows.dtype == np.intp and rows.flags.c_contiguous else None
     if k is not None:
         k.relu_backward_rows(h, rows, d)  # reads h's rows in place: no gathered copy, no boolean temporary
     else:
@@ -260,7 +251,7 @@ class Adam:
         eps_hat = self.eps * math.sqrt(1.0 - b2**self.t)
         for k, g in grads.items():
             m, v, p = self.m[k], self.v[k], params[k]
-            fused = _kernels_for(p, g, m, v) if p.shape == g.shape else None
+            fused = kernels.for_arrays(p, g, m, v) if p.shape == g.shape else None
             if fused is not None:
                 # the 12 passes below as one loop, same float32 operations in the same order
                 f32 = np.float32
@@ -307,7 +298,7 @@ def polyak_update(target: Params, online: Params, tau: float) -> None:
     """target <- tau * online + (1 - tau) * target, in place."""
     for k, p in online.items():
         t = target[k]
-        fused = _kernels_for(t, p) if t.shape == p.shape else None
+        fused = kernels.for_arrays(t, p) if t.shape == p.shape else None
         if fused is not None:
             fused.polyak(t.reshape(-1), p.reshape(-1), np.float32(1.0 - tau))  # one pass, not three
             continue
