@@ -77,6 +77,21 @@ def load_npz(path: str | Path, kind: str = FORMAT) -> tuple[dict[str, np.ndarray
     return arrays, meta
 
 
+def load_npz_meta(path: str | Path, kind: str = FORMAT) -> dict:
+    """The metadata of a file written by ``save_npz``, without reading its arrays."""
+    path = Path(path)
+    if not path.is_file() or not zipfile.is_zipfile(path):
+        raise CheckpointError(f"{path} is not a readable .npz checkpoint")
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            meta = json.loads(str(data[META_KEY]))
+    except (ValueError, OSError, zipfile.BadZipFile, EOFError, KeyError) as exc:
+        raise CheckpointError(f"{path} has no readable metadata ({exc})") from None
+    if not isinstance(meta, dict) or meta.get("format") != kind:
+        raise CheckpointError(f"{path} is not an {kind} file")
+    return meta
+
+
 # ---------------------------------------------------------------------------
 # Checkpoints of a training run, and the policy in them
 

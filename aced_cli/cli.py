@@ -195,6 +195,119 @@ def bandit(
     if plot is not None:
         console.print(f"plot: {plot}", markup=False)
 
+@app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True})
+def sweep(
+    ctx: typer.Context,
+    envs: str = typer.Option("Hopper-v4", help="comma-separated Gymnasium env ids"),
+    variants: list[str] = typer.Option(["table3"], help="preset or group names, comma-separated (see --list), or "
+                                       "one inline variant NAME='--flag value ...'; repeat the option for several"),
+    seeds: str = typer.Option("3", help="a count (3: seeds 0, 1, 2) or a comma list of seeds (0,4,7)"),
+    out: Optional[Path] = typer.Option(None, help="sweep folder (default sweeps/<variants>_<envs>); "
+                                       "running the same command again resumes it"),
+    jobs: int = typer.Option(0, help="runs at once in the local pool (0: the usable cores / --threads)"),
+    threads: int = typer.Option(1, help="BLAS threads of each run (and its Ray num_cpus)"),
+    ray: Optional[str] = typer.Option(None, "--ray", help="run each run as a Ray task: a cluster ADDRESS, 'auto', "
+                                      "or 'local' (a Ray instance started here for the sweep); needs aced-cli[ray]"),
+    list_: bool = typer.Option(False, "--list", help="print the variant presets and groups, then exit"),
+    dry_run: bool = typer.Option(False, "--dry-run", help="print each run, its state and command, then exit"),
+    quiet: bool = typer.Option(False, "--quiet", help="print only the final table"),
+):
+    """Run the grid env x variant x seed: one run folder each, skipped when finished, resumed when interrupted.
+
+    Any other `aced train` option (--steps 100000, --n 32, ...) applies to every run.
+    """
+    import os
+
+    from rich.console import Console
+
+    from . import sweep as sw
+    from .variants import GROUPS, PRESETS, VariantError, parse_train_flags, parse_variants
+
+    console = Console(highlight=False)
+    if list_:
+        for v in PRESETS.values():
+            console.print(f"{v.name:<15} {v.flags():<34} {v.about}", markup=False, soft_wrap=True)
+        for name, members in GROUPS.items():
+            console.print(f"{name:<15} group: {', '.join(members)}", markup=False, soft_wrap=True)
+        return
+    try:
+        common = parse_train_flags(list(ctx.args), where="the options for every run")
+        chosen = parse_variants(variants)
+    except VariantError as exc:
+        raise UserError(str(exc)) from None
+    if threads < 1:
+        raise UserError(f"--threads must be at least 1, got {threads}")
+    if jobs < 0:
+        raise UserError(f"--jobs must be at least 1 (0: one per {threads} usable cores), got {jobs}")
+    if not jobs:
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+        jobs = max(1, cores // threads)
+    env_ids = [e.strip() for e in envs.split(",") if e.strip()]
+    if out is None:
+        out = Path("sweeps") / sw.safe_name("+".join(v.name for v in chosen) + "_" + "+".join(env_ids))
+    specs = sw.plan(out, env_ids, chosen, sw.parse_seeds(seeds), common)
+    if dry_run:
+        for s in specs:
+            sw.inspect(s)
+            console.print(f"{s.name:<45} {s.state:<8} aced {' '.join(sw.command(s, threads)[3:])}", markup=False,
+                          soft_wrap=True)
+        return
+    with sw.lock(out):
+        sw.write_grid(out, env_ids, chosen, sorted({s.seed for s in specs}), common)
+        result = sw.run(specs, jobs=jobs, threads=threads, ray_address=ray, console=console, quiet=quiet)
+    console.print(sw.summary_table(result, out))
+    for s in result.specs:
+        if s.status == "failed":
+            console.print(f"failed: {s.name}: {s.message}", markup=False, soft_wrap=True)
+    if result.interrupted is not None:
+        console.print(f"interrupted: run the same command again to resume the sweep in {out}", markup=False)
+    elif not result.all_finished:
+        console.print("some runs did not finish: their logs are in " + str(out / "logs"), markup=False)
+    raise typer.Exit(result.exit_code)
+
+
+@app.command()
+def report(
+    dirs: list[Path] = typer.Argument(..., help="run folders, sweep folders, or folders holding them"),
+    horizon: int = typer.Option(200_000, help="count evaluations up to this step (the paper: 200k)"),
+    metric: str = typer.Option("best", help="metric of the ratio: best (the paper's), final or auc"),
+    baseline: str = typer.Option("sac", help="variant the ratios divide by"),
+    markdown: bool = typer.Option(False, "--markdown", help="print Markdown tables"),
+    as_csv: bool = typer.Option(False, "--csv", help="print one CSV row per env and variant"),
+    as_json: bool = typer.Option(False, "--json", help="print one JSON object (cells, ratios and every run)"),
+    runs: bool = typer.Option(False, "--runs", help="also list every run"),
+):
+    """The paper's Table 3 from run folders: per env and variant, mean ± std over seeds, ratios to SAC."""
+    from rich.console import Console
+
+    from . import report as rp
+    from .runs import find_runs
+    from .sweep import known_variants
+
+    if sum((markdown, as_csv, as_json)) > 1:
+        raise UserError("choose one of --markdown, --csv and --json")
+    if horizon < 1:
+        raise UserError(f"--horizon must be at least 1, got {horizon}")
+    if metric not in rp.METRICS:
+        raise UserError(f"unknown --metric '{metric}': choose one of {', '.join(rp.METRICS)}")
+    found = find_runs(dirs)
+    if not found:
+        raise UserError(f"no run folders (with a config.json) in {', '.join(map(str, dirs))}")
+    known = []
+    for d in dirs:
+        for sweep_file in sorted(set(Path(d).rglob("sweep.json")) | {p / "sweep.json" for p in Path(d).parents}):
+            if sweep_file.exists():
+                known += known_variants(sweep_file.parent)
+    result = rp.build(found, horizon=horizon, metric=metric, baseline=baseline, known=known)
+    if as_json:
+        print(json.dumps(rp.to_json(result), indent=2))
+    elif as_csv:
+        sys.stdout.write(rp.to_csv(result))
+    elif markdown:
+        sys.stdout.write(rp.markdown(result))
+    else:
+        rp.print_rich(result, Console(), show_runs=runs)
+
 
 @app.command()
 def bench(
@@ -230,14 +343,17 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``aced`` command: user errors become one sentence and exit code 2."""
     from .checkpoint import CheckpointError
     from .envs import EnvError
+    from .runs import RunFolderError
+    from .sweep import SweepError
     from .trainer import RunError, TrainingDiverged, TrainingInterrupted
+    from .variants import VariantError
 
     try:
         # standalone: Typer/Click print their own usage errors (unknown option, bad type) and exit 2
         app(args=argv, prog_name="aced")
     except SystemExit as exc:
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
-    except (UserError, RunError, EnvError, CheckpointError) as exc:
+    except (UserError, RunError, EnvError, CheckpointError, SweepError, VariantError, RunFolderError) as exc:
         print(f"aced: error: {exc}", file=sys.stderr)
         return 2
     except TrainingInterrupted as exc:

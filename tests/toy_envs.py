@@ -45,3 +45,18 @@ def _register(env_id, **kwargs):
 _register("AcedToy-v0")
 _register("AcedToyUnbounded-v0", action_low=[-np.inf], action_high=[np.inf])
 _register("AcedToyImageObs-v0", obs_shape=(2, 2))
+
+
+class AcedNanRewardEnv(AcedToyEnv):
+    """AcedToy whose reward turns NaN after 300 steps of the process: a run on it diverges."""
+
+    total = 0
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = super().step(action)
+        AcedNanRewardEnv.total += 1
+        return obs, (float("nan") if AcedNanRewardEnv.total > 300 else reward), terminated, truncated, info
+
+
+if "AcedNanReward-v0" not in gym.registry:
+    gym.register(id="AcedNanReward-v0", entry_point=AcedNanRewardEnv, max_episode_steps=5)

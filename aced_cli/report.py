@@ -1,0 +1,344 @@
+"""``aced report``: the paper's Table 3 from run folders, beside the paper's own ratios.
+
+Per env and variant: the best evaluation return within the horizon (the paper's metric),
+the final one and the normalized area under the curve, mean and std over seeds; then the
+ratio of each variant to the baseline (SAC) in percent with a 95% bootstrap interval over
+seeds, and the paper's ratio for the same cell.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import re
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .runs import Run, algorithmic_settings
+from .variants import Variant, label
+
+# Table 3 of the paper: best evaluation return within 200k steps of ACED over SAC's, in percent,
+# 6 seeds each, on the MuJoCo -v2 envs (ours are -v4: same bodies, another simulator version).
+PAPER_TABLE3 = {
+    "dm-log": {"HalfCheetah": 119.8, "Ant": 128.6, "Walker2d": 109.6, "Swimmer": 76.3, "Hopper": 96.3,
+               "Humanoid": 117.5, "average": 108.0},
+    "sg-log": {"HalfCheetah": 121.2, "Ant": 125.4, "Walker2d": 102.8, "Swimmer": 91.9, "Hopper": 97.8,
+               "Humanoid": 123.1, "average": 110.4},
+    "dm-power-0.25": {"HalfCheetah": 116.7, "Ant": 122.2, "Walker2d": 94.9, "Swimmer": 97.5, "Hopper": 113.4,
+                      "Humanoid": 118.7, "average": 110.6},
+    "sg-power-0.25": {"HalfCheetah": 108.5, "Ant": 135.2, "Walker2d": 101.5, "Swimmer": 100.1, "Hopper": 103.6,
+                      "Humanoid": 123.3, "average": 112.0},
+    "average": {"HalfCheetah": 116.6, "Ant": 127.8, "Walker2d": 102.2, "Swimmer": 91.4, "Hopper": 102.8,
+                "Humanoid": 120.6, "average": 110.2},
+}
+PAPER_SOURCE = ("Zhou et al., NeurIPS 2020, Table 3: best return within 200k steps, ACED / SAC, "
+                "6 seeds, MuJoCo -v2 envs")
+
+METRICS = {
+    "best": "best evaluation return within the horizon (the paper's metric)",
+    "final": "last evaluation return within the horizon",
+    "auc": "area under the evaluation curve up to the horizon, divided by its length (mean return over training)",
+}
+
+
+def env_family(env_id: str) -> str:
+    """``Hopper-v4`` -> ``Hopper`` (the paper's column names; it used -v2)."""
+    return re.sub(r"-v\d+$", "", env_id.split(":")[-1])
+
+
+@dataclass
+class RunScore:
+    run: Run
+    label: str
+    best: float | None
+    final: float | None
+    auc: float | None
+    reached: int  # the last evaluated step within the horizon
+    evaluations: int
+    horizon: int
+
+    @property
+    def short(self) -> bool:
+        """Evaluated for fewer steps than the horizon asks."""
+        return self.reached < self.horizon
+
+
+def score(run: Run, horizon: int, name: str) -> RunScore:
+    evals = [(s, r) for s, r in run.evals if s <= horizon]
+    if not evals:
+        return RunScore(run, name, None, None, None, 0, 0, horizon)
+    steps = np.array([s for s, _ in evals], dtype=float)
+    rets = np.array([r for _, r in evals], dtype=float)
+    if len(evals) > 1:
+        auc = float(np.sum((rets[1:] + rets[:-1]) / 2 * np.diff(steps)) / (steps[-1] - steps[0]))
+    else:
+        auc = float(rets[0])
+    return RunScore(run, name, float(rets.max()), float(rets[-1]), auc, int(steps[-1]), len(evals), horizon)
+
+
+@dataclass
+class Group:
+    env: str
+    label: str
+    scores: list[RunScore] = field(default_factory=list)
+
+    def values(self, metric: str) -> np.ndarray:
+        return np.array([getattr(s, metric) for s in self.scores if getattr(s, metric) is not None], dtype=float)
+
+    def stats(self, metric: str) -> tuple[float | None, float | None, int]:
+        v = self.values(metric)
+        if v.size == 0:
+            return None, None, 0
+        return float(v.mean()), (float(v.std(ddof=1)) if v.size > 1 else None), int(v.size)
+
+    @property
+    def seeds(self) -> list[int]:
+        return sorted(s.run.config.seed for s in self.scores)
+
+    @property
+    def marks(self) -> str:
+        m = ""
+        if any(s.evaluations and s.short for s in self.scores):
+            m += "†"
+        if any(not s.run.finished for s in self.scores):
+            m += "*"
+        if any(s.evaluations == 0 for s in self.scores):
+            m += "∅"
+        return m
+
+
+def bootstrap_ratio(a: np.ndarray, b: np.ndarray, resamples: int = 10_000, seed: int = 0):
+    """100 mean(a)/mean(b) and its 95% percentile interval, resampling the seeds of a and of b."""
+    ratio = 100.0 * a.mean() / b.mean()
+    if a.size < 2 or b.size < 2:
+        return float(ratio), None, None
+    rng = np.random.default_rng(seed)
+    ma = a[rng.integers(0, a.size, (resamples, a.size))].mean(axis=1)
+    mb = b[rng.integers(0, b.size, (resamples, b.size))].mean(axis=1)
+    lo, hi = np.percentile(100.0 * ma / mb, [2.5, 97.5])
+    return float(ratio), float(lo), float(hi)
+
+
+@dataclass
+class Report:
+    horizon: int
+    metric: str
+    baseline: str
+    groups: list[Group]
+    ratios: dict  # (label, env) -> (ratio, lo, hi)
+    shared: dict = field(default_factory=dict)  # settings all runs share that are not the defaults
+
+    @property
+    def envs(self) -> list[str]:
+        return sorted({g.env for g in self.groups})
+
+    @property
+    def labels(self) -> list[str]:
+        order = list(PAPER_TABLE3)
+        return sorted({g.label for g in self.groups}, key=lambda n: (order.index(n) if n in order else 99, n))
+
+
+def build(runs: list[Run], horizon: int = 200_000, metric: str = "best", baseline: str = "sac",
+          known: list[Variant] | None = None) -> Report:
+    if metric not in METRICS:
+        raise ValueError(f"unknown metric '{metric}': choose one of {', '.join(METRICS)}")
+    from .config import DEFAULTS
+
+    # settings every run shares (a sweep's common options) are noted once, not in every name
+    settings = [algorithmic_settings(r.config) for r in runs]
+    defaults = algorithmic_settings(DEFAULTS)
+    shared = {k: v for k, v in settings[0].items() if all(s[k] == v for s in settings) and v != defaults[k]} \
+        if runs else {}
+    groups: dict[tuple, Group] = {}
+    names: dict[tuple, str] = {}
+    for run, mine in zip(runs, settings):
+        key = tuple(sorted((k, str(v)) for k, v in mine.items()))
+        if key not in names:
+            name = label(run.config, known, ignore=tuple(shared))
+            taken = {n for n in names.values()}
+            names[key] = name if name not in taken else f"{name} #{sum(n.startswith(name) for n in taken) + 1}"
+        group = groups.setdefault((run.config.env, key), Group(run.config.env, names[key]))
+        group.scores.append(score(run, horizon, names[key]))
+    ordered = sorted(groups.values(), key=lambda g: (g.env, g.label))
+    ratios = {}
+    for g in ordered:
+        base = next((b for b in ordered if b.env == g.env and b.label == baseline), None)
+        if base is None or g is base:
+            continue
+        a, b = g.values(metric), base.values(metric)
+        if a.size and b.size and b.mean() != 0:
+            ratios[(g.label, g.env)] = bootstrap_ratio(a, b)
+    return Report(horizon, metric, baseline, ordered, ratios, shared)
+
+
+# ---------------------------------------------------------------------------
+# Output
+
+
+def _ms(mean, std) -> str:
+    if mean is None:
+        return "-"
+    return f"{mean:,.0f} ± {std:,.0f}" if std is not None else f"{mean:,.0f}"
+
+
+def _ratio_text(r) -> str:
+    if r is None:
+        return "-"
+    ratio, lo, hi = r
+    return f"{ratio:.0f}% [{lo:.0f}, {hi:.0f}]" if lo is not None else f"{ratio:.0f}%"
+
+
+def _paper(label_: str, env: str) -> str:
+    v = PAPER_TABLE3.get(label_, {}).get(env_family(env) if env != "average" else env)
+    return "-" if v is None else f"{v:.1f}%"
+
+
+def group_rows(report: Report) -> list[list[str]]:
+    rows = []
+    for g in report.groups:
+        seeds = ",".join(map(str, g.seeds))
+        reached = min((s.reached for s in g.scores), default=0)
+        rows.append([g.env, g.label, f"{len(g.scores)} ({seeds})", _ms(*g.stats("best")[:2]),
+                     _ms(*g.stats("final")[:2]), _ms(*g.stats("auc")[:2]), f"{reached:,}", g.marks])
+    return rows
+
+
+GROUP_HEADER = ["env", "variant", "seeds", "best", "final", "AUC", "evaluated to", ""]
+
+
+def table3_rows(report: Report) -> list[list[str]]:
+    """Variants x envs: our ratio [95% interval] and the paper's; an average column and row."""
+    envs = report.envs
+    rows = []
+    per_env: dict[str, list[float]] = {e: [] for e in envs}
+    for lab in report.labels:
+        if lab == report.baseline:
+            continue
+        cells, mine = [lab], []
+        for e in envs:
+            r = report.ratios.get((lab, e))
+            if r is not None:
+                mine.append(r[0])
+                per_env[e].append(r[0])
+            cells.append(f"{_ratio_text(r)} / {_paper(lab, e)}")
+        avg = f"{np.mean(mine):.0f}%" if mine else "-"
+        cells.append(f"{avg} / {_paper(lab, 'average')}")
+        rows.append(cells)
+    if len(rows) > 1:
+        cells = ["average"]
+        for e in envs:
+            cells.append((f"{np.mean(per_env[e]):.0f}%" if per_env[e] else "-") + f" / {_paper('average', e)}")
+        cells.append("")
+        rows.append(cells)
+    return rows
+
+
+def table3_header(report: Report) -> list[str]:
+    return ["variant"] + [f"{e}: ours / paper" for e in report.envs] + ["average: ours / paper"]
+
+
+def notes(report: Report) -> list[str]:
+    out = [f"best, final, AUC: mean ± std over seeds of the evaluation return; horizon {report.horizon:,} steps.",
+           f"{report.metric}: {METRICS[report.metric]}; the ratio is 100 x the variant's mean over "
+           f"{report.baseline}'s mean, [95% bootstrap interval over seeds] (none below 2 seeds each).",
+           f"paper: {PAPER_SOURCE}."]
+    if report.shared:
+        from .variants import format_value
+
+        out.append("every run: " + ", ".join(f"--{k.replace('_', '-')} {format_value(v)}"
+                                             for k, v in report.shared.items()) + " (not the defaults).")
+    marks = "".join(g.marks for g in report.groups)
+    if "†" in marks:
+        out.append("† a run of this cell was evaluated for fewer steps than the horizon: its figures stop there.")
+    if "*" in marks:
+        out.append("* a run of this cell is unfinished (still running, or stopped: aced sweep resumes it).")
+    if "∅" in marks:
+        out.append("∅ a run of this cell has no evaluation yet (counted in seeds, not in the figures).")
+    if report.groups and not any(g.label == report.baseline for g in report.groups):
+        out.append(f"no '{report.baseline}' runs found: no ratios (--baseline names another variant).")
+    return out
+
+
+def markdown(report: Report) -> str:
+    def table(header, rows):
+        lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        lines += ["| " + " | ".join(r) + " |" for r in rows]
+        return "\n".join(lines)
+
+    parts = [table(GROUP_HEADER, group_rows(report))]
+    rows = table3_rows(report)
+    if rows:
+        parts.append(table(table3_header(report), rows))
+    parts.append("\n".join(f"- {n}" for n in notes(report)))
+    return "\n\n".join(parts) + "\n"
+
+
+def to_csv(report: Report) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(["env", "variant", "seeds", "n", "best_mean", "best_std", "final_mean", "final_std", "auc_mean",
+                "auc_std", "evaluated_to", "marks", f"ratio_{report.metric}_pct", "ratio_lo", "ratio_hi",
+                "paper_ratio_pct"])
+    num = lambda v: "" if v is None else f"{v:.6g}"  # noqa: E731
+    for g in report.groups:
+        r = report.ratios.get((g.label, g.env), (None, None, None))
+        paper = PAPER_TABLE3.get(g.label, {}).get(env_family(g.env))
+        w.writerow([g.env, g.label, " ".join(map(str, g.seeds)), len(g.scores),
+                    *[num(x) for m in ("best", "final", "auc") for x in g.stats(m)[:2]],
+                    min((s.reached for s in g.scores), default=0), g.marks, *map(num, r), num(paper)])
+    return buf.getvalue()
+
+
+def to_json(report: Report) -> dict:
+    def stats(g, m):
+        mean, std, n = g.stats(m)
+        return {"mean": mean, "std": std, "n": n}
+
+    return {
+        "horizon": report.horizon, "metric": report.metric, "metric_means": METRICS[report.metric],
+        "baseline": report.baseline, "paper_source": PAPER_SOURCE,
+        "groups": [{"env": g.env, "variant": g.label, "seeds": g.seeds, "marks": g.marks,
+                    **{m: stats(g, m) for m in METRICS},
+                    "ratio": dict(zip(("pct", "lo", "hi"), report.ratios[(g.label, g.env)]))
+                    if (g.label, g.env) in report.ratios else None,
+                    "paper_ratio_pct": PAPER_TABLE3.get(g.label, {}).get(env_family(g.env))}
+                   for g in report.groups],
+        "runs": [{"path": str(s.run.path), "env": g.env, "variant": g.label, "seed": s.run.config.seed,
+                  "steps": s.run.step, "total_steps": s.run.config.steps, "finished": s.run.finished,
+                  "evaluated_to": s.reached, "best": s.best, "final": s.final, "auc": s.auc}
+                 for g in report.groups for s in g.scores],
+    }
+
+
+def print_rich(report: Report, console, show_runs: bool = False) -> None:
+    from rich.table import Table
+
+    t = Table(title=f"aced report: {len(report.groups)} cells, horizon {report.horizon:,} steps", header_style="bold")
+    for col in GROUP_HEADER:
+        t.add_column(col, justify="right" if col in ("best", "final", "AUC", "evaluated to") else "left")
+    for row in group_rows(report):
+        t.add_row(*row)
+    console.print(t)
+    rows = table3_rows(report)
+    if rows:
+        t3 = Table(title=f"Table 3: ACED / {report.baseline}, {report.metric} ({METRICS[report.metric]})",
+                   header_style="bold")
+        for col in table3_header(report):
+            t3.add_column(col)
+        for row in rows:
+            t3.add_row(*row)
+        console.print(t3)
+    if show_runs:
+        tr = Table(title="runs", header_style="bold")
+        for col in ("run", "seed", "steps", "best", "final", "AUC"):
+            tr.add_column(col)
+        f = lambda v: "-" if v is None else f"{v:,.0f}"  # noqa: E731
+        for g in report.groups:
+            for s in g.scores:
+                tr.add_row(str(s.run.path), str(s.run.config.seed), f"{s.run.step:,}/{s.run.config.steps:,}",
+                           f(s.best), f(s.final), f(s.auc))
+        console.print(tr)
+    for n in notes(report):
+        console.print(n, highlight=False, markup=False)

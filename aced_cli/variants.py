@@ -1,0 +1,160 @@
+"""Named variants of a run (the paper's Table 3 presets, SAC) and ``aced train`` flags as settings.
+
+A variant is a name and the settings it changes from the defaults. ``aced sweep`` runs
+variants; ``aced report`` names the runs it finds by the variant their settings match.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import re
+import shlex
+from dataclasses import dataclass
+
+from .config import DEFAULTS, TrainConfig
+
+
+@dataclass(frozen=True)
+class Variant:
+    name: str
+    overrides: dict  # TrainConfig field -> value, applied over the defaults
+    about: str = ""
+
+    def config(self, **common) -> TrainConfig:
+        return dataclasses.replace(DEFAULTS, **{**common, **self.overrides})
+
+    def flags(self) -> str:
+        return " ".join(f"--{k.replace('_', '-')} {format_value(v)}" for k, v in self.overrides.items()) or "(defaults)"
+
+
+# Table 3 of the paper: policy architecture x phi, all with N = 2 and automatic alpha.
+PRESETS = {v.name: v for v in (
+    Variant("dm-power-0.25", {}, "the defaults: Dirac mixture, power-0.25 (Table 3)"),
+    Variant("dm-log", {"phi": "log"}, "Dirac mixture, log (Table 3)"),
+    Variant("sg-power-0.25", {"policy": "sg"}, "squashed Gaussian, power-0.25 (Table 3)"),
+    Variant("sg-log", {"policy": "sg", "phi": "log"}, "squashed Gaussian, log (Table 3)"),
+    Variant("sac", {"reg": "entropy", "policy": "sg", "n": 1}, "SAC: entropy, squashed Gaussian, one sample per state"),
+)}
+GROUPS = {"table3": ("dm-log", "sg-log", "dm-power-0.25", "sg-power-0.25", "sac")}
+
+# the grid sets these itself; the rest of a run's settings may be given as train flags
+GRID_FIELDS = ("env", "seed")
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
+
+
+class VariantError(ValueError):
+    """Bad variant or train flags, with one sentence saying why."""
+
+
+def format_value(value) -> str:
+    return ",".join(map(str, value)) if isinstance(value, (tuple, list)) else str(value)
+
+
+def _convert(name: str, text: str):
+    default = getattr(DEFAULTS, name)
+    try:
+        if isinstance(default, tuple):
+            widths = tuple(int(w) for w in text.split(",") if w.strip())
+            if not widths:
+                raise ValueError
+            return widths
+        if isinstance(default, bool):
+            raise ValueError
+        if isinstance(default, int):
+            return int(text)
+        if isinstance(default, float):
+            return float(text)
+    except ValueError:
+        kind = "comma-separated integers" if isinstance(default, tuple) else type(default).__name__
+        raise VariantError(f"--{name.replace('_', '-')} takes {kind}, got '{text}'") from None
+    return text.strip().lower() if name in ("alpha",) else text
+
+
+def parse_train_flags(args: list[str] | str, where: str = "") -> dict:
+    """``["--phi", "log", "--n=32"]`` (or one string) as settings ``{"phi": "log", "n": 32}``."""
+    if isinstance(args, str):
+        args = shlex.split(args)
+    fields = [f.name for f in dataclasses.fields(TrainConfig) if f.name not in GRID_FIELDS]
+    known = {name.replace("_", "-"): name for name in fields}
+    settings, i = {}, 0
+    at = f" in {where}" if where else ""
+    while i < len(args):
+        arg = args[i]
+        if not arg.startswith("--"):
+            raise VariantError(f"expected an aced train option such as --phi{at}, got '{arg}'")
+        flag, eq, value = arg[2:].partition("=")
+        if flag in ("env", "seed"):
+            raise VariantError(f"--{flag}{at}: the sweep sets it (use --envs and --seeds)")
+        if flag not in known:
+            close = difflib.get_close_matches(flag, known, n=1)
+            hint = f" (did you mean --{close[0]}?)" if close else ""
+            raise VariantError(f"unknown aced train option --{flag}{at}{hint}")
+        if not eq:
+            if i + 1 >= len(args):
+                raise VariantError(f"--{flag}{at} needs a value")
+            i += 1
+            value = args[i]
+        settings[known[flag]] = _convert(known[flag], value)
+        i += 1
+    return settings
+
+
+def parse_variants(texts: list[str]) -> list[Variant]:
+    """Variants from ``--variants`` values: comma lists of preset or group names, or one inline
+    ``NAME=FLAGS`` each (e.g. ``dm-n32=--n 32 --n-q 2``)."""
+    out: dict[str, Variant] = {}
+
+    def add(v: Variant):
+        if v.name in out and out[v.name] != v:
+            raise VariantError(f"variant '{v.name}' is given twice with different settings")
+        out[v.name] = v
+
+    for text in texts:
+        name, eq, flags = text.partition("=")
+        if eq:
+            name = name.strip()
+            if not _NAME.match(name):
+                raise VariantError(f"variant name '{name}' must be letters, digits and . _ + - (it names a folder)")
+            if name in PRESETS or name in GROUPS:
+                raise VariantError(f"'{name}' is a preset; give your inline variant another name")
+            add(Variant(name, parse_train_flags(flags, where=f"variant '{name}'"), "inline"))
+            continue
+        for item in (t.strip() for t in text.split(",")):
+            if not item:
+                continue
+            if item in GROUPS:
+                for member in GROUPS[item]:
+                    add(PRESETS[member])
+            elif item in PRESETS:
+                add(PRESETS[item])
+            else:
+                names = list(PRESETS) + list(GROUPS)
+                close = difflib.get_close_matches(item, names, n=1)
+                hint = f" (did you mean {close[0]}?)" if close else ""
+                raise VariantError(f"unknown variant '{item}'{hint}; aced sweep --list shows them, "
+                                   "or write one inline as NAME='--flag value ...'")
+    if not out:
+        raise VariantError("no variants given")
+    return list(out.values())
+
+
+def label(config: TrainConfig, known: list[Variant] | None = None, ignore: tuple = ()) -> str:
+    """The name of the variant whose settings ``config`` has (``known``, then the presets), else
+    how it departs from the nearest preset. Settings in ``ignore`` are left out of the match."""
+    from .runs import algorithmic_settings
+
+    def settings(c):
+        return {k: v for k, v in algorithmic_settings(c).items() if k not in ignore}
+
+    mine = settings(config)
+    for v in list(known or []) + list(PRESETS.values()):
+        if settings(v.config()) == mine:
+            return v.name
+    best, diff = None, None
+    for v in PRESETS.values():
+        ref = settings(v.config())
+        d = {k: val for k, val in mine.items() if ref[k] != val}
+        if diff is None or len(d) < len(diff):
+            best, diff = v, d
+    return best.name + " " + " ".join(f"{k.replace('_', '-')}={format_value(v)}" for k, v in diff.items())

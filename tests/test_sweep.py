@@ -1,0 +1,203 @@
+"""aced sweep: real runs of the grid in a local pool and on a real Ray instance, skipped,
+resumed and isolated as promised; the variant and flag parsing."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from aced_cli import sweep as sw
+from aced_cli.cli import main
+from aced_cli.runs import read_progress, read_run
+from aced_cli.variants import PRESETS, VariantError, parse_train_flags, parse_variants
+
+TESTS = Path(__file__).parent
+# tiny runs: 600 steps of Pendulum with 16x16 networks, an evaluation every 200 steps
+TINY = ["--steps", "600", "--learning-starts", "200", "--eval-every", "200", "--eval-episodes", "1",
+        "--hidden", "16,16", "--batch-size", "32", "--buffer-size", "5000"]
+
+
+@pytest.fixture(autouse=True)
+def _fast_children(monkeypatch):
+    # the runs are separate processes: pure NumPy (no numba load) and the toy envs importable
+    monkeypatch.setenv("ACED_NUMBA", "0")
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(TESTS), os.environ.get("PYTHONPATH", "")]))
+
+
+def _sweep(out, *args):
+    return main(["sweep", "--envs", "Pendulum-v1", "--out", str(out), "--quiet", *args, *TINY])
+
+
+def test_a_sweep_runs_the_grid_then_skips_it_then_resumes_it_longer(tmp_path, capsys):
+    out = tmp_path / "sw"
+    assert _sweep(out, "--variants", "dm-power-0.25,sac", "--seeds", "2", "--jobs", "2") == 0
+    runs = {(v, s): read_run(out / "Pendulum-v1" / v / f"s{s}") for v in ("dm-power-0.25", "sac") for s in (0, 1)}
+    for (variant, seed), run in runs.items():
+        assert run.finished and run.step == 600
+        assert run.config.seed == seed and run.config.hidden == (16, 16)
+        assert [r["step"] for r in run.rows] == [200, 400, 600]
+    assert runs[("sac", 0)].config.reg == "entropy" and runs[("sac", 0)].config.n == 1
+    assert runs[("dm-power-0.25", 1)].config.policy == "dm"
+    # seeds are seeds: the two seeds of one variant learned differently
+    assert runs[("dm-power-0.25", 0)].rows[-1]["q_loss"] != runs[("dm-power-0.25", 1)].rows[-1]["q_loss"]
+    grid = json.loads((out / "sweep.json").read_text())
+    assert grid["variants"]["sac"] == {"reg": "entropy", "policy": "sg", "n": 1}
+    assert grid["common"]["steps"] == 600
+
+    logs = {p: p.read_text() for p in (out / "logs").iterdir()}
+    mtimes = {p: (p / "checkpoint.npz").stat().st_mtime_ns for p in (r.path for r in runs.values())}
+    capsys.readouterr()
+    assert _sweep(out, "--variants", "dm-power-0.25,sac", "--seeds", "2") == 0
+    assert capsys.readouterr().out.count("skipped") == 4
+    assert {p: p.read_text() for p in (out / "logs").iterdir()} == logs  # nothing ran
+    assert {p: (p / "checkpoint.npz").stat().st_mtime_ns for p in mtimes} == mtimes
+
+    # a longer total resumes every run from its checkpoint
+    steps = TINY.index("--steps") + 1
+    TINY[steps] = "800"
+    try:
+        assert _sweep(out, "--variants", "dm-power-0.25,sac", "--seeds", "2", "--jobs", "2") == 0
+    finally:
+        TINY[steps] = "600"
+    for run in runs.values():
+        again = read_run(run.path)
+        assert again.step == 800 and [r["step"] for r in again.rows] == [200, 400, 600, 800]
+        assert again.rows[:3] == run.rows  # the first 600 steps' rows are kept as they were
+        assert "--resume" in (out / "logs" / f"Pendulum-v1__{again.path.parent.name}__s{again.config.seed}.log").read_text()
+
+
+def test_a_failed_run_is_reported_and_the_others_finish(tmp_path, capsys):
+    out = tmp_path / "sw"
+    code = main(["sweep", "--envs", "toy_envs:AcedNanReward-v0,Pendulum-v1", "--variants", "dm-power-0.25",
+                 "--seeds", "1", "--jobs", "1", "--out", str(out), *TINY])
+    text = capsys.readouterr().out
+    assert code == 1
+    assert read_run(out / "Pendulum-v1" / "dm-power-0.25" / "s0").finished
+    assert "failed" in text and "training diverged" in text and "Traceback" not in text
+    log = (out / "logs" / "toy_envs_AcedNanReward-v0__dm-power-0.25__s0.log").read_text()
+    assert "aced: error: training diverged" in log
+
+
+def test_a_folder_holding_another_run_is_left_alone(tmp_path, capsys):
+    out = tmp_path / "sw"
+    other = out / "Pendulum-v1" / "sac" / "s0"
+    assert main(["train", "--env", "Pendulum-v1", "--phi", "log", "--out", str(other), "--quiet", *TINY]) == 0
+    before = (other / "checkpoint.npz").read_bytes()
+    assert _sweep(out, "--variants", "sac", "--seeds", "1") == 1
+    assert (other / "checkpoint.npz").read_bytes() == before
+    assert read_run(other).config.phi == "log"
+    assert "holds a run with other settings" in capsys.readouterr().out
+
+
+def _wait_for(predicate, timeout=90.0):
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        if predicate():
+            return True
+        time.sleep(0.2)
+    return False
+
+
+def test_ctrl_c_saves_every_run_and_the_same_command_finishes_the_sweep(tmp_path):
+    out = tmp_path / "sw"
+    cmd = [sys.executable, "-m", "aced_cli", "sweep", "--envs", "Pendulum-v1", "--variants", "dm-power-0.25",
+           "--seeds", "2", "--jobs", "1", "--out", str(out), "--steps", "200000", "--learning-starts", "100",
+           "--eval-every", "0", "--hidden", "16,16", "--batch-size", "32", "--buffer-size", "5000"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    log = out / "logs" / "Pendulum-v1__dm-power-0.25__s0.log"
+    assert _wait_for(lambda: log.exists() and "step " in log.read_text())
+    proc.send_signal(signal.SIGINT)
+    text, _ = proc.communicate(timeout=90)
+    assert proc.returncode == 130, text
+    assert "run the same command again" in text and "Traceback" not in text
+    first = out / "Pendulum-v1" / "dm-power-0.25" / "s0"
+    saved = read_run(first).step
+    assert 100 < saved < 200_000
+    assert not (out / "Pendulum-v1" / "dm-power-0.25" / "s1").exists()  # never started
+    # the same command with a total the saved run has nearly reached
+    cmd[cmd.index("200000")] = str(saved + 300)
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=180)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert f"resume    Pendulum-v1/dm-power-0.25/s0 at step {saved:,}" in done.stdout
+    assert read_run(first).step == saved + 300
+    assert read_run(out / "Pendulum-v1" / "dm-power-0.25" / "s1").finished
+
+
+def test_a_sweep_runs_on_a_real_ray_instance(tmp_path, capsys):
+    pytest.importorskip("ray")
+    out = tmp_path / "sw"
+    code = _sweep(out, "--variants", "dm-power-0.25,sac", "--seeds", "1", "--jobs", "2", "--ray", "local")
+    assert code == 0, capsys.readouterr().out
+    for variant in ("dm-power-0.25", "sac"):
+        run = read_run(out / "Pendulum-v1" / variant / "s0")
+        assert run.finished and len(read_progress(run.path / "progress.csv")) == 3
+    import ray
+
+    assert not ray.is_initialized()  # the throwaway instance is gone
+
+
+def test_without_ray_the_flag_says_how_to_install_it(tmp_path):
+    code = ("import sys; sys.modules['ray'] = None; from aced_cli.cli import main; "
+            f"sys.exit(main(['sweep', '--ray', 'local', '--envs', 'Pendulum-v1', '--seeds', '1', "
+            f"'--variants', 'sac', '--out', {str(tmp_path / 'sw')!r}]))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == "aced: error: --ray needs Ray: pip install 'aced-cli[ray]'"
+
+
+def test_a_second_sweep_into_the_same_folder_is_refused(tmp_path, capsys):
+    out = tmp_path / "sw"
+    with sw.lock(out):
+        assert _sweep(out, "--variants", "sac", "--seeds", "1") == 2
+    assert "another aced sweep is running into" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--variants", "dm-pwer-0.25"], "unknown variant 'dm-pwer-0.25' (did you mean dm-power-0.25?)"),
+    (["--seeds", "two"], "--seeds takes a count"),
+    (["--seeds", "0,0"], "seeds must be distinct"),
+    (["--phii", "log"], "unknown aced train option --phii in the options for every run (did you mean --phi?)"),
+    (["--seed", "3"], "--seed in the options for every run: the sweep sets it"),
+    (["--variants", "sac", "--n", "2"], "--n 2 contradicts variant 'sac'"),
+    (["--variants", "x=--n", "--seeds", "1"], "--n in variant 'x' needs a value"),
+    (["--n", "many"], "--n takes int, got 'many'"),
+    (["--variants", "sac", "--learning-starts", "900"], "--learning-starts (900) must be between 0 and --steps"),
+    (["--jobs", "-1"], "--jobs must be at least 1"),
+])
+def test_bad_sweep_input_is_one_sentence(args, message, tmp_path, capsys):
+    assert main(["sweep", "--envs", "Pendulum-v1", "--out", str(tmp_path / "sw"), "--steps", "600", *args]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1 and "Traceback" not in err
+    assert not (tmp_path / "sw").exists()  # nothing was started
+
+
+def test_variants_presets_groups_and_inline():
+    got = parse_variants(["table3", "mine=--n 32 --n-q=2 --hidden 64,64"])
+    assert [v.name for v in got] == ["dm-log", "sg-log", "dm-power-0.25", "sg-power-0.25", "sac", "mine"]
+    mine = got[-1].config(steps=1000)
+    assert (mine.n, mine.n_q, mine.hidden, mine.steps, mine.policy) == (32, 2, (64, 64), 1000, "dm")
+    assert PRESETS["sac"].config().reg == "entropy"
+    assert parse_variants(["sac,sac", "sac"]) == [PRESETS["sac"]]  # the same variant twice is one
+    with pytest.raises(VariantError, match="given twice with different settings"):
+        parse_variants(["a=--n 4", "a=--n 8"])
+    with pytest.raises(VariantError, match="is a preset"):
+        parse_variants(["sac=--n 4"])
+    with pytest.raises(VariantError, match="names a folder"):
+        parse_variants(["a/b=--n 4"])
+    assert parse_train_flags(["--alpha", "AUTO", "--lr=1e-3"]) == {"alpha": "auto", "lr": 1e-3}
+
+
+def test_seeds_and_the_order_of_the_grid(tmp_path):
+    assert sw.parse_seeds("3") == [0, 1, 2]
+    assert sw.parse_seeds("0,4,7") == [0, 4, 7]
+    specs = sw.plan(tmp_path, ["Hopper-v4", "Pendulum-v1"], parse_variants(["dm-power-0.25,sac"]), [0, 1], {})
+    # seed-major: a sweep stopped early has every env and variant of its first seeds
+    assert [s.name for s in specs[:4]] == ["Hopper-v4/dm-power-0.25/s0", "Hopper-v4/sac/s0",
+                                           "Pendulum-v1/dm-power-0.25/s0", "Pendulum-v1/sac/s0"]
+    assert specs[0].path == tmp_path / "Hopper-v4" / "dm-power-0.25" / "s0"
+    assert sw.command(specs[1], threads=1)[3:7] == ["train", "--env", "Hopper-v4", "--policy"]
