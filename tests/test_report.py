@@ -1,0 +1,142 @@
+"""aced report: Table 3 from run folders, against figures computed by hand."""
+
+import csv
+import io
+import itertools
+import json
+
+import numpy as np
+import pytest
+
+from aced_cli import report as rp
+from aced_cli.cli import main
+from aced_cli.config import TrainConfig
+from aced_cli.runs import find_runs
+from aced_cli.trainer import PROGRESS_FIELDS
+from aced_cli.variants import PRESETS
+
+
+def write_run(path, evals, steps=None, done=None, **settings):
+    """A run folder as aced train writes it: config.json and progress.csv (no checkpoint)."""
+    config = TrainConfig(**settings, steps=steps or (evals[-1][0] if evals else 10_000))
+    path.mkdir(parents=True)
+    (path / "config.json").write_text(json.dumps({"config": config.to_dict(), "spaces": {}}))
+    with open(path / "progress.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=PROGRESS_FIELDS)
+        w.writeheader()
+        for step, ret in evals:
+            w.writerow({"step": step, "time": step / 100, "eval_return_mean": ret, "eval_return_std": 1.0})
+    return path
+
+
+SAC = dict(PRESETS["sac"].overrides)
+
+
+@pytest.fixture
+def table(tmp_path):
+    """Hopper: ACED defaults and SAC, 2 seeds each; HalfCheetah: ACED defaults, 1 seed, unfinished."""
+    root = tmp_path / "results"
+    write_run(root / "a0", [(100, 10.0), (200, 30.0), (300, 20.0)], env="Hopper-v4", seed=0)
+    write_run(root / "a1", [(100, 50.0), (200, 40.0), (300, 70.0)], env="Hopper-v4", seed=1)
+    write_run(root / "s0", [(100, 20.0), (200, 60.0), (300, 40.0)], env="Hopper-v4", seed=0, **SAC)
+    write_run(root / "s1", [(100, 30.0), (200, 40.0), (300, 40.0)], env="Hopper-v4", seed=1, **SAC)
+    write_run(root / "c0", [(100, 5.0)], env="HalfCheetah-v4", seed=0, steps=300)
+    write_run(root / "c1", [(100, 8.0)], env="HalfCheetah-v4", seed=0, steps=300, **SAC)
+    return root
+
+
+def test_cells_and_the_ratio_against_hand_computed_figures(table):
+    report = rp.build(find_runs([table]), horizon=300)
+    cells = {(g.env, g.label): g for g in report.groups}
+    aced, sac = cells[("Hopper-v4", "dm-power-0.25")], cells[("Hopper-v4", "sac")]
+    assert aced.seeds == [0, 1] and sac.seeds == [0, 1]
+    # best: 30 and 70; final: 20 and 70; AUC: trapezoids over [100, 300] / 200
+    assert aced.stats("best") == pytest.approx((50.0, np.std([30, 70], ddof=1), 2))
+    assert aced.stats("final")[0] == pytest.approx(45.0)
+    auc0 = ((10 + 30) / 2 * 100 + (30 + 20) / 2 * 100) / 200
+    auc1 = ((50 + 40) / 2 * 100 + (40 + 70) / 2 * 100) / 200
+    assert aced.stats("auc")[0] == pytest.approx((auc0 + auc1) / 2)
+    ratio, lo, hi = report.ratios[("dm-power-0.25", "Hopper-v4")]
+    assert ratio == pytest.approx(100 * 50 / 50)  # SAC's best: 60 and 40
+    # with 2 seeds a side, the resampled ratio takes 16 equally likely values (each 6.25% > 2.5%):
+    # the 95% interval runs from the smallest to the largest, computed here by enumeration
+    outcomes = [100 * np.mean(a) / np.mean(b) for a in itertools.product([30, 70], repeat=2)
+                for b in itertools.product([60, 40], repeat=2)]
+    assert (lo, hi) == pytest.approx((min(outcomes), max(outcomes)))
+    assert (min(outcomes), max(outcomes)) == pytest.approx((100 * 30 / 60, 100 * 70 / 40))
+
+
+def test_the_horizon_cuts_the_curve(table):
+    report = rp.build(find_runs([table]), horizon=200)
+    aced = next(g for g in report.groups if g.env == "Hopper-v4" and g.label == "dm-power-0.25")
+    assert aced.stats("best")[0] == pytest.approx((30 + 50) / 2)
+    assert aced.stats("final")[0] == pytest.approx((30 + 40) / 2)
+
+
+def test_zero_spread_gives_a_point_interval(tmp_path):
+    for seed in (0, 1, 2):
+        write_run(tmp_path / f"a{seed}", [(100, 30.0)], env="Hopper-v4", seed=seed)
+        write_run(tmp_path / f"s{seed}", [(100, 20.0)], env="Hopper-v4", seed=seed, **SAC)
+    ratio, lo, hi = rp.build(find_runs([tmp_path]), horizon=100).ratios[("dm-power-0.25", "Hopper-v4")]
+    assert ratio == lo == hi == pytest.approx(150.0)
+
+
+def test_short_unfinished_and_empty_runs_are_marked_not_raised(tmp_path, capsys):
+    write_run(tmp_path / "short", [(100, 10.0)], env="Hopper-v4", seed=0)  # finished at 100 < horizon
+    write_run(tmp_path / "going", [(100, 12.0)], steps=1000, env="Hopper-v4", seed=1)  # unfinished
+    write_run(tmp_path / "empty", [], steps=1000, env="Hopper-v4", seed=2)  # no evaluation yet
+    assert main(["report", str(tmp_path), "--horizon", "500", "--markdown"]) == 0
+    text = capsys.readouterr().out
+    row = next(ln for ln in text.splitlines() if ln.startswith("| Hopper-v4 | dm-power-0.25"))
+    assert "| 3 (0,1,2) |" in row and "| 11 ± 1 |" in row and row.endswith("| †*∅ |")
+    for note in ("† a run of this cell was evaluated for fewer steps", "* a run of this cell is unfinished",
+                 "∅ a run of this cell has no evaluation yet", "no 'sac' runs found"):
+        assert note in text
+
+
+def test_names_preset_inline_and_shared_settings(tmp_path):
+    write_run(tmp_path / "log", [(100, 1.0)], env="Hopper-v4", phi="log", policy="sg", eval_episodes=3)
+    write_run(tmp_path / "n32", [(100, 1.0)], env="Hopper-v4", n=32, n_q=2, eval_episodes=3)
+    report = rp.build(find_runs([tmp_path]), horizon=100)
+    assert sorted(g.label for g in report.groups) == ["dm-power-0.25 n=32 n-q=2", "sg-log"]
+    assert report.shared == {"eval_episodes": 3}
+
+
+def test_markdown_csv_and_json_carry_the_same_figures(table, capsys, monkeypatch):
+    assert main(["report", str(table), "--horizon", "300", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    hopper = next(g for g in data["groups"] if g["env"] == "Hopper-v4" and g["variant"] == "dm-power-0.25")
+    assert hopper["best"]["mean"] == pytest.approx(50.0) and hopper["ratio"]["pct"] == pytest.approx(100.0)
+    assert hopper["paper_ratio_pct"] == 113.4  # Table 3, DM + power-0.25, Hopper
+    assert len(data["runs"]) == 6 and {r["seed"] for r in data["runs"]} == {0, 1}
+
+    assert main(["report", str(table), "--horizon", "300", "--csv"]) == 0
+    rows = list(csv.DictReader(io.StringIO(capsys.readouterr().out)))
+    cheetah = next(r for r in rows if r["env"] == "HalfCheetah-v4" and r["variant"] == "dm-power-0.25")
+    assert float(cheetah["ratio_best_pct"]) == pytest.approx(100 * 5 / 8)
+    assert cheetah["ratio_lo"] == "" and float(cheetah["paper_ratio_pct"]) == 116.7
+    assert cheetah["marks"] == "†*"  # evaluated to 100 of its 300 steps: short of the horizon and unfinished
+
+    assert main(["report", str(table), "--horizon", "300", "--markdown"]) == 0
+    md = capsys.readouterr().out
+    assert "| dm-power-0.25 | 62% / 116.7% | 100% [" in md
+    assert "| 81% / 110.6% |" in md  # the average of 62.5% and 100%
+
+    monkeypatch.setenv("COLUMNS", "300")  # a wide terminal: no wrapped cells
+    assert main(["report", str(table), "--horizon", "300", "--metric", "final", "--runs"]) == 0
+    text = capsys.readouterr().out
+    assert "Table 3: ACED / sac, final" in text and str(table / "a0") in text
+
+
+@pytest.mark.parametrize("args, message", [
+    (["nowhere"], "nowhere: no such folder"),
+    (["{empty}"], "no run folders"),
+    (["{empty}", "--metric", "median"], "unknown --metric 'median'"),
+    (["{empty}", "--csv", "--json"], "choose one of --markdown, --csv and --json"),
+])
+def test_bad_report_input_is_one_sentence(args, message, tmp_path, capsys):
+    (tmp_path / "empty").mkdir()
+    args = [a.replace("{empty}", str(tmp_path / "empty")) for a in args]
+    assert main(["report", *args]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
