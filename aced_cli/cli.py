@@ -282,7 +282,7 @@ def report(
 
     from . import report as rp
     from .runs import find_runs
-    from .sweep import known_variants
+    from .sweep import known_variants_near
 
     if sum((markdown, as_csv, as_json)) > 1:
         raise UserError("choose one of --markdown, --csv and --json")
@@ -293,12 +293,7 @@ def report(
     found = find_runs(dirs)
     if not found:
         raise UserError(f"no run folders (with a config.json) in {', '.join(map(str, dirs))}")
-    known = []
-    for d in dirs:
-        for sweep_file in sorted(set(Path(d).rglob("sweep.json")) | {p / "sweep.json" for p in Path(d).parents}):
-            if sweep_file.exists():
-                known += known_variants(sweep_file.parent)
-    result = rp.build(found, horizon=horizon, metric=metric, baseline=baseline, known=known)
+    result = rp.build(found, horizon=horizon, metric=metric, baseline=baseline, known=known_variants_near(dirs))
     if as_json:
         print(json.dumps(rp.to_json(result), indent=2))
     elif as_csv:
@@ -307,6 +302,99 @@ def report(
         sys.stdout.write(rp.markdown(result))
     else:
         rp.print_rich(result, Console(), show_runs=runs)
+
+
+@app.command()
+def plot(
+    dirs: list[Path] = typer.Argument(..., help="run folders, sweep folders, or folders holding them"),
+    out: Optional[Path] = typer.Option(None, help="write a PNG (needs matplotlib); without it, plot in the terminal"),
+    metric: str = typer.Option("eval", help="eval (evaluation return), train (training episode return), "
+                               "alpha, or regularizer"),
+    x: str = typer.Option("steps", "--x", help="x axis: steps (environment steps) or time (wall time)"),
+    ci: bool = typer.Option(False, "--ci", help="band: 95% bootstrap interval of the mean instead of the std over seeds"),
+    title: str = typer.Option("", help="title of the figure"),
+):
+    """Learning curves: one panel per env, the mean over seeds of each variant with a band."""
+    from rich.console import Console
+
+    from . import plot as pl
+    from .report import group_runs
+    from .runs import find_runs
+    from .sweep import known_variants_near
+
+    if metric not in pl.METRICS:
+        raise UserError(f"unknown --metric '{metric}': choose one of {', '.join(pl.METRICS)}")
+    if x not in pl.XAXES:
+        raise UserError(f"unknown --x '{x}': choose steps or time")
+    if out is not None and not out.parent.is_dir():
+        raise UserError(f"cannot write the plot '{out}': the folder '{out.parent}' does not exist")
+    found = find_runs(dirs)
+    if not found:
+        raise UserError(f"no run folders (with a config.json) in {', '.join(map(str, dirs))}")
+    grouped, _ = group_runs(found, known_variants_near(dirs))
+    band = "ci" if ci else "std"
+    drawn = pl.curves(grouped, metric, x, band)
+    if not drawn:
+        raise UserError(f"no run has a '{pl.METRICS[metric][0]}' value in its progress.csv yet")
+    if out is not None:
+        try:
+            pl.save_png(drawn, out, metric, x, band, title)
+        except ImportError:
+            for panel in pl.text_panels(drawn, metric=metric, x=x):
+                Console().print(panel)
+            raise UserError("--out needs matplotlib: pip install 'aced-cli[plot]' (the curves are above)") from None
+        print(f"plot: {out} ({len({c.env for c in drawn})} panels, {len(drawn)} curves)")
+        return
+    for panel in pl.text_panels(drawn, metric=metric, x=x):
+        Console().print(panel)
+
+
+@app.command()
+def info(run: Path = typer.Argument(..., help="a run folder")):
+    """A run at a glance: its settings, its evaluation curve, best and last evaluation, time, resumable or not."""
+    from rich.console import Console
+    from rich.table import Table
+
+    from .plot import sparkline
+    from .runs import read_run
+    from .variants import format_value, label
+
+    r = read_run(run)
+    console = Console(highlight=False)
+    evals = r.evals
+    table = Table(title=f"aced info: {run}", show_header=False)
+    table.add_column(style="bold")
+    table.add_column()
+    table.add_row("variant", label(r.config))
+    table.add_row("env, seed", f"{r.config.env}, seed {r.config.seed}")
+    table.add_row("steps", f"{r.step:,} of {r.config.steps:,}" + (" (finished)" if r.finished else ""))
+    times = [row["time"] for row in r.rows if row.get("time") is not None]
+    if times:
+        table.add_row("wall time", f"{times[-1] / 60:.1f} min to step {int(r.rows[-1]['step']):,}")
+    if evals:
+        best = max(evals, key=lambda e: e[1])
+        table.add_row("evaluations", f"{len(evals)}, every {r.config.eval_every:,} steps")
+        table.add_row("best eval", f"{best[1]:,.1f} at step {best[0]:,}")
+        table.add_row("last eval", f"{evals[-1][1]:,.1f} at step {evals[-1][0]:,}")
+        table.add_row("curve", f"{sparkline([e[1] for e in evals])}  ({min(e[1] for e in evals):,.0f} to "
+                      f"{best[1]:,.0f})")
+    else:
+        table.add_row("evaluations", "none yet")
+    can_resume = (run / "checkpoint.npz").exists() and (run / "buffer.npz").exists()
+    if r.finished:
+        resume_text = f"finished; to train longer: aced train --resume {run} --steps N"
+    elif can_resume:
+        resume_text = f"yes, from step {r.step:,}: aced train --resume {run}"
+    else:
+        resume_text = "no: no checkpoint.npz and buffer.npz saved yet"
+    table.add_row("resume", resume_text)
+    if (run / "best.npz").exists():
+        table.add_row("evaluate", f"aced eval {run / 'best.npz'}")
+    defaults = DEFAULTS.to_dict()
+    changed = [f"--{k.replace('_', '-')} {format_value(v)}" for k, v in r.config.to_dict().items()
+               if k not in ("env", "seed", "steps", "threads") and v != defaults[k]]
+    table.add_row("settings", " ".join(changed) if changed else "the defaults")
+    console.print(table)
 
 
 @app.command()

@@ -140,28 +140,33 @@ class Report:
         return sorted({g.label for g in self.groups}, key=lambda n: (order.index(n) if n in order else 99, n))
 
 
-def build(runs: list[Run], horizon: int = 200_000, metric: str = "best", baseline: str = "sac",
-          known: list[Variant] | None = None) -> Report:
-    if metric not in METRICS:
-        raise ValueError(f"unknown metric '{metric}': choose one of {', '.join(METRICS)}")
+def group_runs(runs: list[Run], known: list[Variant] | None = None) -> tuple[dict, dict]:
+    """Runs grouped by env and variant (the same settings but the seed): {(env, name): [runs]},
+    and the settings that every run shares and that are not the defaults (noted once, not in names)."""
     from .config import DEFAULTS
 
-    # settings every run shares (a sweep's common options) are noted once, not in every name
     settings = [algorithmic_settings(r.config) for r in runs]
     defaults = algorithmic_settings(DEFAULTS)
     shared = {k: v for k, v in settings[0].items() if all(s[k] == v for s in settings) and v != defaults[k]} \
         if runs else {}
-    groups: dict[tuple, Group] = {}
     names: dict[tuple, str] = {}
+    groups: dict[tuple, list[Run]] = {}
     for run, mine in zip(runs, settings):
         key = tuple(sorted((k, str(v)) for k, v in mine.items()))
         if key not in names:
             name = label(run.config, known, ignore=tuple(shared))
-            taken = {n for n in names.values()}
+            taken = set(names.values())
             names[key] = name if name not in taken else f"{name} #{sum(n.startswith(name) for n in taken) + 1}"
-        group = groups.setdefault((run.config.env, key), Group(run.config.env, names[key]))
-        group.scores.append(score(run, horizon, names[key]))
-    ordered = sorted(groups.values(), key=lambda g: (g.env, g.label))
+        groups.setdefault((run.config.env, names[key]), []).append(run)
+    return dict(sorted(groups.items())), shared
+
+
+def build(runs: list[Run], horizon: int = 200_000, metric: str = "best", baseline: str = "sac",
+          known: list[Variant] | None = None) -> Report:
+    if metric not in METRICS:
+        raise ValueError(f"unknown metric '{metric}': choose one of {', '.join(METRICS)}")
+    grouped, shared = group_runs(runs, known)
+    ordered = [Group(env, name, [score(r, horizon, name) for r in members]) for (env, name), members in grouped.items()]
     ratios = {}
     for g in ordered:
         base = next((b for b in ordered if b.env == g.env and b.label == baseline), None)

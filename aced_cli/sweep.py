@@ -354,6 +354,17 @@ def known_variants(out: Path) -> list[Variant]:
         return []
 
 
+def known_variants_near(paths) -> list[Variant]:
+    """The variants of every sweep.json in or above ``paths`` (so runs are named as their sweep named them)."""
+    found = []
+    for d in map(Path, paths):
+        files = set(d.rglob("sweep.json")) | {p / "sweep.json" for p in [d, *d.parents]}
+        for f in sorted(files):
+            if f.is_file():
+                found += known_variants(f.parent)
+    return found
+
+
 @dataclass
 class SweepResult:
     specs: list[RunSpec]

@@ -205,6 +205,36 @@ def prepare_run_dir(run_dir: Path, force: bool = False) -> Path:
     return run_dir
 
 
+class run_folder_lock:
+    """Hold RUN/.lock while a run trains into it: a second ``aced train`` (or a sweep) on the same
+    folder is refused instead of interleaving its checkpoints with this one's."""
+
+    def __init__(self, run_dir: Path):
+        self.run_dir = Path(run_dir)
+        self.file = None
+
+    def __enter__(self):
+        import fcntl
+
+        if self.run_dir.exists() and not self.run_dir.is_dir():
+            raise RunError(f"--out {self.run_dir} is a file, not a folder")
+        try:
+            self.run_dir.mkdir(parents=True, exist_ok=True)
+            self.file = open(self.run_dir / ".lock", "a")
+        except OSError as exc:
+            raise RunError(f"cannot write to the run folder {self.run_dir}: {exc.strerror or exc}") from None
+        try:
+            fcntl.flock(self.file, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            self.file.close()
+            raise RunError(f"another process is training into {self.run_dir}; wait for it or stop it") from None
+        return self
+
+    def __exit__(self, *exc):
+        self.file.close()  # closing releases the lock
+        return False
+
+
 def check_memory(rows: int, obs_dim: int, act_dim: int, force: bool) -> None:
     """Refuse a replay buffer that would fill more than half of the available memory."""
     need = ReplayBuffer.nbytes_for(rows, obs_dim, act_dim)
@@ -563,8 +593,9 @@ def train(config: TrainConfig | None = None, *, out: str | Path | None = None, f
     run_dir = Path(out) if out is not None else default_run_dir(config)
     # the trainer checks the settings and makes the envs before the run folder is touched
     trainer = Trainer(config, run_dir, console or Console(), quiet, force)
-    prepare_run_dir(run_dir, force)
-    return trainer.run(callback)
+    with run_folder_lock(run_dir):
+        prepare_run_dir(run_dir, force)
+        return trainer.run(callback)
 
 
 def resume(run_dir: str | Path, *, steps: int | None = None, console=None, quiet: bool = False,
@@ -572,12 +603,22 @@ def resume(run_dir: str | Path, *, steps: int | None = None, console=None, quiet
     """Continue the run in ``run_dir`` from its checkpoint, up to ``steps`` in total."""
     from rich.console import Console
 
-    trainer = Trainer.resume(run_dir, console or Console(), steps=steps, quiet=quiet, threads=threads)
-    return trainer.run(callback)
+    if not Path(run_dir).is_dir():
+        raise RunError(f"--resume {run_dir}: no such run folder")
+    with run_folder_lock(run_dir):
+        trainer = Trainer.resume(run_dir, console or Console(), steps=steps, quiet=quiet, threads=threads)
+        return trainer.run(callback)
 
 
 def _fmt_target(target: float | None) -> str:
     return "-" if target is None else f"{target:.4g}"
+
+
+def _curve(rows: list[dict]) -> str:
+    from .plot import sparkline
+
+    values = [float(r["eval_return_mean"]) for r in rows if r.get("eval_return_mean") not in (None, "")]
+    return f"{sparkline(values)}  ({min(values):.0f} to {max(values):.0f})" if values else "-"
 
 
 def summary_table(result: TrainResult):
@@ -589,6 +630,7 @@ def summary_table(result: TrainResult):
     for name, value in (("steps", f"{result.steps:,}"), ("episodes", str(result.episodes)),
                         ("best eval return", fmt(result.best_eval_return)),
                         ("last eval return", fmt(result.last_eval_return)),
+                        ("eval curve", _curve(result.evaluations)),
                         ("time", f"{result.elapsed_s:.0f} s"), ("steps/s", f"{result.steps_per_s:.0f}"),
                         ("run folder", str(result.run_dir)),
                         ("evaluate", f"aced eval {result.run_dir / best}")):

@@ -209,6 +209,25 @@ def test_a_signal_saves_and_says_how_to_resume(sig, code, tmp_path):
     assert result.steps == step + 50
 
 
+def test_a_second_process_never_trains_into_a_running_runs_folder(tmp_path, capsys):
+    out = tmp_path / "run"
+    proc = _start_training(out)
+    try:
+        deadline = time.time() + 60
+        while not (out / "progress.csv").exists() and time.time() < deadline:
+            time.sleep(0.2)
+        for args in (["--resume", str(out)], ["--env", "Pendulum-v1", "--out", str(out), "--force"]):
+            assert main(["train", *args]) == 2
+            err = capsys.readouterr().err
+            assert err == f"aced: error: another process is training into {out}; wait for it or stop it\n"
+        assert (out / "config.json").exists() and (out / "progress.csv").exists()  # --force deleted nothing
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    assert resume(out, steps=load_npz(out / "checkpoint.npz")[1]["step"] + 10, quiet=True).steps > 0
+
+
 # ---------------------------------------------------------------------------
 # The divergence guard
 

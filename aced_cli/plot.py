@@ -1,0 +1,180 @@
+"""``aced plot``: learning curves of runs, one panel per env, one line per variant.
+
+Runs of the same env and variant (seeds) become a mean line with a band: the std over
+seeds, or a 95% bootstrap interval of the mean (``ci``), as in the paper's Figure 2. Each
+run is interpolated onto the group's grid within its own range, so runs of other lengths
+or evaluation intervals still average where they overlap.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .runs import Run
+
+# metric -> (progress.csv column, axis label)
+METRICS = {
+    "eval": ("eval_return_mean", "evaluation return"),
+    "train": ("train_return", "training episode return"),
+    "alpha": ("alpha", "alpha"),
+    "regularizer": ("regularizer", "regularizer F (SAC: entropy)"),
+}
+XAXES = {"steps": ("step", "environment steps"), "time": ("time", "wall time (h)")}
+
+
+@dataclass
+class Curve:
+    env: str
+    label: str
+    x: np.ndarray
+    mean: np.ndarray
+    lo: np.ndarray  # the band: mean - std or the interval's bounds
+    hi: np.ndarray
+    seeds: np.ndarray  # how many runs cover each x
+
+
+def _series(run: Run, column: str, xcol: str) -> tuple[np.ndarray, np.ndarray]:
+    pts = [(r[xcol], r[column]) for r in run.rows if r.get(xcol) is not None and r.get(column) is not None]
+    if not pts:
+        return np.empty(0), np.empty(0)
+    x, y = np.array(pts, dtype=float).T
+    if xcol == "time":
+        x = x / 3600.0
+    return x, y
+
+
+def curve(env: str, name: str, runs: list[Run], metric: str = "eval", x: str = "steps", band: str = "std",
+          points: int = 200, seed: int = 0) -> Curve | None:
+    """The mean over ``runs`` of one metric and its band, on a grid of their x values."""
+    column, xcol = METRICS[metric][0], XAXES[x][0]
+    series = [s for s in (_series(r, column, xcol) for r in runs) if s[0].size]
+    if not series:
+        return None
+    if x == "steps":  # the evaluation steps themselves (every run evaluates at multiples of its interval)
+        grid = np.unique(np.concatenate([sx for sx, _ in series]))
+    else:
+        grid = np.linspace(min(sx.min() for sx, _ in series), max(sx.max() for sx, _ in series), points)
+    values = np.full((len(series), grid.size), np.nan)
+    for i, (sx, sy) in enumerate(series):
+        inside = (grid >= sx.min()) & (grid <= sx.max())
+        values[i, inside] = np.interp(grid[inside], sx, sy)
+    count = np.sum(~np.isnan(values), axis=0)
+    with np.errstate(invalid="ignore"):
+        mean = np.nanmean(values, axis=0)
+    lo, hi = mean.copy(), mean.copy()
+    if band == "std":
+        many = count > 1
+        std = np.zeros_like(mean)
+        std[many] = np.nanstd(values[:, many], axis=0, ddof=1)
+        lo, hi = mean - std, mean + std
+    elif band == "ci":
+        rng = np.random.default_rng(seed)
+        for j in np.flatnonzero(count > 1):
+            v = values[~np.isnan(values[:, j]), j]
+            means = v[rng.integers(0, v.size, (2000, v.size))].mean(axis=1)
+            lo[j], hi[j] = np.percentile(means, [2.5, 97.5])
+    else:
+        raise ValueError(f"unknown band '{band}': std or ci")
+    return Curve(env, name, grid, mean, lo, hi, count)
+
+
+def curves(grouped: dict, metric: str = "eval", x: str = "steps", band: str = "std") -> list[Curve]:
+    out = [curve(env, name, runs, metric, x, band) for (env, name), runs in grouped.items()]
+    return [c for c in out if c is not None]
+
+
+def save_png(found: list[Curve], path, metric: str = "eval", x: str = "steps", band: str = "std",
+             title: str = "") -> None:
+    """One matplotlib panel per env: each variant's mean line and its band."""
+    try:
+        from matplotlib.figure import Figure  # the OO API: no pyplot, no backend state
+    except ImportError:
+        raise ImportError("PNG plots need matplotlib: pip install 'aced-cli[plot]'") from None
+    envs = sorted({c.env for c in found})
+    labels = sorted({c.label for c in found})
+    colors = {name: f"C{i % 10}" for i, name in enumerate(labels)}
+    ncol = min(3, len(envs))
+    nrow = -(-len(envs) // ncol)
+    fig = Figure(figsize=(4.6 * ncol, 3.6 * nrow), layout="constrained")
+    axes = fig.subplots(nrow, ncol, squeeze=False).ravel()
+    for ax, env in zip(axes, envs):
+        for c in (c for c in found if c.env == env):
+            n = int(c.seeds.max())
+            ax.plot(c.x, c.mean, color=colors[c.label], lw=1.5, label=f"{c.label} ({n} seed{'s' * (n > 1)})")
+            ax.fill_between(c.x, c.lo, c.hi, color=colors[c.label], alpha=0.2, lw=0)
+        ax.set(title=env, xlabel=XAXES[x][1], ylabel=METRICS[metric][1])
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="best")
+    for ax in axes[len(envs):]:
+        ax.set_visible(False)
+    band_text = "std over seeds" if band == "std" else "95% bootstrap interval of the mean"
+    fig.suptitle((title + ": " if title else "") + f"mean and {band_text}", fontsize=10)
+    fig.savefig(path, dpi=100)
+
+
+MARKERS = "●■▲◆✚✖★◇"
+STYLES = ("red", "blue", "green", "magenta", "cyan", "yellow", "bright_red", "bright_blue")
+
+
+def text_panels(found: list[Curve], width: int = 64, height: int = 14, metric: str = "eval", x: str = "steps"):
+    """The same panels for a terminal: rich Text, one marker and colour per variant, the band dotted."""
+    from rich.text import Text
+
+    labels = sorted({c.label for c in found})
+    style = {name: (MARKERS[i % len(MARKERS)], STYLES[i % len(STYLES)]) for i, name in enumerate(labels)}
+    out = []
+    for env in sorted({c.env for c in found}):
+        mine = [c for c in found if c.env == env]
+        lo = min(np.nanmin(c.lo) for c in mine)
+        hi = max(np.nanmax(c.hi) for c in mine)
+        x0 = min(c.x.min() for c in mine)
+        x1 = max(c.x.max() for c in mine)
+        span_y, span_x = (hi - lo) or 1.0, (x1 - x0) or 1.0
+        grid = [[(" ", None)] * width for _ in range(height)]
+
+        def row(v):
+            return height - 1 - int(round((v - lo) / span_y * (height - 1)))
+
+        for c in mine:
+            marker, colour = style[c.label]
+            cols = np.linspace(x0, x1, width)
+            inside = (cols >= c.x.min()) & (cols <= c.x.max())
+            for j in np.flatnonzero(inside):
+                m, b0, b1 = (np.interp(cols[j], c.x, v) for v in (c.mean, c.lo, c.hi))
+                for r in range(row(b1), row(b0) + 1):
+                    if grid[r][j][0] == " ":
+                        grid[r][j] = ("·", colour)
+                grid[row(m)][j] = (marker, colour)
+        text = Text(f"{env}: {METRICS[metric][1]} against {XAXES[x][1]}\n", style="bold")
+        for r, line in enumerate(grid):
+            tick = f"{hi:>9.4g} " if r == 0 else (f"{lo:>9.4g} " if r == height - 1 else " " * 10)
+            text.append(tick + "│")
+            for ch, colour in line:
+                text.append(ch, style=colour)
+            text.append("\n")
+        x_fmt = (lambda v: f"{v:,.0f}") if x == "steps" else (lambda v: f"{v:.2f} h")  # noqa: E731
+        left, right = x_fmt(x0), x_fmt(x1)
+        text.append(" " * 10 + "└" + "─" * width + "\n")
+        text.append(" " * 11 + left + " " * max(1, width - len(left) - len(right)) + right + "\n")
+        for c in mine:
+            marker, colour = style[c.label]
+            text.append(f"           {marker} ", style=colour)
+            n = int(c.seeds.max())
+            text.append(f"{c.label} ({n} seed{'s' * (n > 1)})\n")
+        out.append(text)
+    return out
+
+
+def sparkline(values, width: int = 40) -> str:
+    """A one-line curve of ``values`` (the evaluation returns of a run): ▁▂▃▄▅▆▇█."""
+    v = np.asarray([x for x in values if x is not None], dtype=float)
+    if v.size == 0:
+        return ""
+    if v.size > width:  # the last value of each of ``width`` equal chunks
+        v = v[np.linspace(0, v.size - 1, width).round().astype(int)]
+    bars = "▁▂▃▄▅▆▇█"
+    span = v.max() - v.min()
+    idx = np.zeros(v.size, dtype=int) if span == 0 else ((v - v.min()) / span * (len(bars) - 1)).round().astype(int)
+    return "".join(bars[i] for i in idx)
