@@ -1,0 +1,117 @@
+"""aced plot and aced info: curves against hand-computed means, a PNG read back, the terminal view."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from aced_cli import plot as pl
+from aced_cli.cli import main
+from aced_cli.runs import find_runs, read_run
+from test_report import SAC, write_run
+
+
+def test_the_mean_and_band_over_seeds_by_hand(tmp_path):
+    write_run(tmp_path / "a", [(100, 10.0), (200, 20.0), (300, 60.0)], env="Hopper-v4", seed=0)
+    write_run(tmp_path / "b", [(100, 30.0), (200, 40.0)], env="Hopper-v4", seed=1)  # shorter
+    write_run(tmp_path / "c", [(150, 20.0), (250, 40.0)], env="Hopper-v4", seed=2)  # another interval
+    c = pl.curve("Hopper-v4", "x", find_runs([tmp_path]))
+    assert list(c.x) == [100, 150, 200, 250, 300]
+    # at 150: a and b interpolated (15, 35) and c's own 20; at 300 only a
+    at150 = [15.0, 35.0, 20.0]
+    assert c.mean[1] == pytest.approx(np.mean(at150))
+    assert c.hi[1] - c.mean[1] == pytest.approx(np.std(at150, ddof=1))
+    assert list(c.seeds) == [2, 3, 3, 2, 1]
+    assert c.mean[-1] == c.lo[-1] == c.hi[-1] == 60.0  # one seed: no band
+    ci = pl.curve("Hopper-v4", "x", find_runs([tmp_path]), band="ci")
+    assert min(at150) <= ci.lo[1] < ci.mean[1] < ci.hi[1] <= max(at150)
+
+
+def test_time_axis_and_other_metrics(tmp_path):
+    write_run(tmp_path / "a", [(3600, 1.0), (7200, 3.0)], env="Hopper-v4")  # write_run: time = step / 100
+    c = pl.curve("Hopper-v4", "x", find_runs([tmp_path]), x="time", points=3)
+    assert c.x == pytest.approx([0.01, 0.015, 0.02]) and c.mean == pytest.approx([1.0, 2.0, 3.0])
+    assert pl.curve("Hopper-v4", "x", find_runs([tmp_path]), metric="alpha") is None  # no alpha column values
+
+
+def _two_envs(tmp_path):
+    for seed in (0, 1):
+        write_run(tmp_path / f"h{seed}", [(100, 10.0 + seed), (200, 50.0), (300, 80.0 - seed)], env="Hopper-v4", seed=seed)
+        write_run(tmp_path / f"s{seed}", [(100, 5.0), (200, 20.0 + seed), (300, 30.0)], env="Hopper-v4", seed=seed, **SAC)
+        write_run(tmp_path / f"c{seed}", [(100, 1.0), (200, 9.0 + seed)], env="HalfCheetah-v4", seed=seed)
+    return tmp_path
+
+
+def test_the_png_has_one_drawn_panel_per_env(tmp_path, capsys):
+    pytest.importorskip("matplotlib")
+    from matplotlib.image import imread
+
+    root = _two_envs(tmp_path / "runs")
+    out = tmp_path / "curves.png"
+    assert main(["plot", str(root), "--out", str(out), "--title", "test"]) == 0
+    assert "2 panels, 3 curves" in capsys.readouterr().out
+    img = imread(out)[..., :3]
+    assert img.shape == (360, 920, 3)  # figsize 4.6 x 3.6 inches per panel at 100 dpi, two panels
+    for half in (img[:, :460], img[:, 460:]):  # each panel holds ink and the first colour (C0 = #1f77b4)
+        assert half.std() > 0.05
+        blue = np.all(np.abs(half - np.array([0x1F, 0x77, 0xB4]) / 255) < 0.06, axis=-1)
+        assert blue.sum() > 50
+
+
+def test_the_terminal_plot_without_a_file_or_without_matplotlib(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("COLUMNS", "120")
+    root = _two_envs(tmp_path / "runs")
+    assert main(["plot", str(root)]) == 0
+    text = capsys.readouterr().out
+    assert "HalfCheetah-v4: evaluation return against environment steps" in text
+    assert "● dm-power-0.25 (2 seeds)" in text and "■ sac (2 seeds)" in text
+    hopper = text[text.index("Hopper-v4:"):]
+    assert "80" in hopper.splitlines()[1] and "●" in hopper and "·" in hopper  # top tick, line, band
+    code = ("import sys; sys.modules['matplotlib'] = None; from aced_cli.cli import main; "
+            f"sys.exit(main(['plot', {str(root)!r}, '--out', {str(tmp_path / 'x.png')!r}]))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2 and "Hopper-v4: evaluation return" in proc.stdout
+    assert proc.stderr.strip() == "aced: error: --out needs matplotlib: pip install 'aced-cli[plot]' (the curves are above)"
+    assert not (tmp_path / "x.png").exists()
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--metric", "loss"], "unknown --metric 'loss'"),
+    (["--x", "episodes"], "unknown --x 'episodes'"),
+    (["--out", "/nonexistent/dir/x.png"], "the folder '/nonexistent/dir' does not exist"),
+    (["--metric", "alpha"], "no run has a 'alpha' value"),
+])
+def test_bad_plot_input_is_one_sentence(args, message, tmp_path, capsys):
+    write_run(tmp_path / "a", [(100, 1.0)], env="Hopper-v4")
+    assert main(["plot", str(tmp_path), *args]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+
+
+def test_info_and_the_train_summary_show_the_run_at_a_glance(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("COLUMNS", "200")
+    run = tmp_path / "run"
+    assert main(["train", "--env", "Pendulum-v1", "--steps", "600", "--learning-starts", "200", "--eval-every",
+                 "200", "--eval-episodes", "1", "--hidden", "16,16", "--batch-size", "32", "--out", str(run)]) == 0
+    summary = capsys.readouterr().out
+    evals = [e for _, e in read_run(run).evals]
+    curve = pl.sparkline(evals)
+    assert len(curve) == 3 and f"eval curve" in summary and curve in summary
+    assert main(["info", str(run)]) == 0
+    text = capsys.readouterr().out
+    best = max(evals)
+    assert f"{best:,.1f} at step {200 * (evals.index(best) + 1):,}" in text
+    assert "600 of 600 (finished)" in text and curve in text
+    assert f"aced train --resume {run} --steps N" in text and "--hidden 16,16" in text
+    write_run(tmp_path / "fresh", [], steps=1000, env="Hopper-v4")
+    assert main(["info", str(tmp_path / "fresh")]) == 0
+    text = capsys.readouterr().out
+    assert "none yet" in text and "no: no checkpoint.npz and buffer.npz saved yet" in text and "the defaults" in text
+    assert main(["info", str(tmp_path / "nothing")]) == 2
+
+
+def test_sparkline_by_hand():
+    assert pl.sparkline([0, 7, 3.5, 1]) == "▁█▅▂"  # (v - min) / span * 7, rounded: 0, 7, 3.5 -> 4, 1
+    assert pl.sparkline([2, 2]) == "▁▁" and pl.sparkline([]) == ""
+    assert len(pl.sparkline(range(100), width=10)) == 10
