@@ -102,8 +102,14 @@ def eval_(
     stochastic: bool = typer.Option(False, "--stochastic", help="sample actions instead of the deterministic mode"),
     env: Optional[str] = typer.Option(None, help="evaluate on another env id (its spaces must match the checkpoint's)"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object instead of a table"),
+    video: Optional[Path] = typer.Option(None, help="also render the episodes to FILE.mp4 or FILE.gif, headless "
+                                         "(needs aced-cli[video]); the returns are those of the recorded episodes"),
+    video_episodes: int = typer.Option(0, help="episodes to record (0: --episodes)"),
+    video_size: str = typer.Option("320x240", help="frame size WIDTHxHEIGHT of a MuJoCo env"),
+    fps: float = typer.Option(30.0, help="frames per second of the video: every k-th step is rendered, k chosen "
+                              "so the video plays near real time"),
 ):
-    """Evaluate a saved policy: mean and spread of its episode returns."""
+    """Evaluate a saved policy: mean and spread of its episode returns (and a video of them with --video)."""
     import numpy as np
 
     from .checkpoint import load_policy
@@ -112,16 +118,48 @@ def eval_(
 
     if episodes < 1:
         raise UserError(f"--episodes must be at least 1, got {episodes}")
+    if video_episodes < 0 or not fps > 0:
+        raise UserError("--video-episodes must be >= 0 and --fps > 0")
     policy = load_policy(checkpoint, deterministic=not stochastic, seed=seed)
     env_id = env or policy.env_id
-    gym_env = make_env(env_id)
+    recorded = None
+    if video is not None:
+        from . import video as vd
+
+        try:
+            vd.check_writer(video)
+            width, height = vd.parse_size(video_size)
+            backend = vd.choose_gl_backend()  # before anything imports MuJoCo
+        except vd.VideoError as exc:
+            raise UserError(str(exc)) from None
+        episodes = video_episodes or episodes
+        try:
+            gym_env = make_env(env_id, render_mode="rgb_array", width=width, height=height)
+        except TypeError:  # not a MuJoCo env: its own frame size
+            gym_env = make_env(env_id, render_mode="rgb_array")
+    else:
+        gym_env = make_env(env_id)
     if space_signature(gym_env) != policy.spaces:
         raise UserError(f"environment '{env_id}' has spaces {space_signature(gym_env)}, "
                         f"but the checkpoint was trained on {policy.spaces}")
     scaler = ActionScaler(gym_env.action_space.low, gym_env.action_space.high)
-    returns = evaluate(policy.normalized, gym_env, scaler, episodes, seed=seed)
+    if video is not None:
+        render_fps = gym_env.metadata.get("render_fps") or fps
+        every = max(1, round(render_fps / fps))
+        try:
+            returns, lengths, frames = vd.record(policy.normalized, gym_env, scaler, episodes, every, seed=seed)
+        except vd.VideoError as exc:
+            raise UserError(f"environment '{env_id}' {exc}") from None
+        vd.write(video, frames, render_fps / every)
+        recorded = {"file": str(video), "frames": len(frames), "width": int(frames[0].shape[1]),
+                    "height": int(frames[0].shape[0]), "fps": render_fps / every, "every": every,
+                    "gl": backend, "lengths": lengths}
+    else:
+        returns = evaluate(policy.normalized, gym_env, scaler, episodes, seed=seed)
     result = {"env": env_id, "episodes": episodes, "mean_return": float(np.mean(returns)),
               "std_return": float(np.std(returns)), "returns": [float(r) for r in returns]}
+    if recorded is not None:
+        result["video"] = recorded
     if as_json:
         print(json.dumps(result))
         return
@@ -135,6 +173,9 @@ def eval_(
                   f"{result['mean_return']:.1f}", f"{result['std_return']:.1f}",
                   f"{np.min(returns):.1f}", f"{np.max(returns):.1f}")
     Console().print(table)
+    if recorded is not None:
+        print(f"video: {video} ({recorded['frames']} frames, {recorded['width']}x{recorded['height']}, "
+              f"{recorded['fps']:.3g} fps, every {every} step{'s' * (every > 1)}, MuJoCo GL: {backend})")
 
 
 @app.command()

@@ -13,8 +13,9 @@ class EnvError(ValueError):
     """An environment that cannot be used, with a sentence saying why."""
 
 
-def make_env(env_id: str, render_mode: str | None = None):
-    """gymnasium.make, with ``module:EnvId`` importing the module that registers EnvId."""
+def make_env(env_id: str, render_mode: str | None = None, **kwargs):
+    """gymnasium.make, with ``module:EnvId`` importing the module that registers EnvId;
+    ``kwargs`` go to the env (e.g. ``width``, ``height`` of a MuJoCo env's frames)."""
     import gymnasium as gym
 
     if ":" in env_id:
@@ -28,7 +29,7 @@ def make_env(env_id: str, render_mode: str | None = None):
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", DeprecationWarning)  # v4 MuJoCo ids are the paper's
-            env = gym.make(name, **({"render_mode": render_mode} if render_mode else {}))
+            env = gym.make(name, **({"render_mode": render_mode} if render_mode else {}), **kwargs)
     except gym.error.Error as exc:
         raise EnvError(f"cannot make environment '{env_id}': {exc}") from None
     except ImportError as exc:

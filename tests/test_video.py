@@ -1,0 +1,105 @@
+"""aced eval --video: a MuJoCo episode rendered headless to MP4 and GIF, the files read back."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from aced_cli import video as vd
+from aced_cli.cli import main
+
+imageio = pytest.importorskip("imageio.v2")
+pytest.importorskip("imageio_ffmpeg")
+Image = pytest.importorskip("PIL.Image")
+
+
+@pytest.fixture(scope="module")
+def hopper(tmp_path_factory):
+    """A (barely trained) Hopper checkpoint: its episodes end within a few dozen steps."""
+    out = tmp_path_factory.mktemp("hopper") / "run"
+    assert main(["train", "--env", "Hopper-v4", "--steps", "300", "--learning-starts", "200", "--eval-every", "300",
+                 "--eval-episodes", "1", "--hidden", "16,16", "--batch-size", "32", "--out", str(out), "--quiet"]) == 0
+    return out / "best.npz"
+
+
+def _eval_json(capsys, *args):
+    assert main(["eval", *map(str, args), "--json"]) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def _expected_frames(lengths, every):
+    # the reset frame, every ``every``-th step, and the last step of each episode
+    return sum(1 + L // every + (L % every != 0) for L in lengths)
+
+
+def test_an_mp4_of_two_episodes_reads_back(hopper, tmp_path, capsys):
+    path = tmp_path / "hop.mp4"
+    got = _eval_json(capsys, hopper, "--video", path, "--video-episodes", "2", "--video-size", "160x120")
+    v = got["video"]
+    assert got["episodes"] == 2 and v["every"] == 4 and v["fps"] == pytest.approx(125 / 4)  # Hopper: 125 fps
+    assert v["frames"] == _expected_frames(v["lengths"], 4)
+    with imageio.get_reader(path) as reader:
+        frames = np.array([f for f in reader])
+        assert reader.get_meta_data()["fps"] == pytest.approx(31.25, rel=0.01)
+    assert frames.shape == (v["frames"], 120, 160, 3)
+    assert frames[0].std() > 5  # a scene, not a blank frame
+    assert np.abs(frames[-1].astype(int) - frames[0]).mean() > 1  # the hopper moved
+    # the returns printed are those of the recorded episodes: the same as without the video
+    plain = _eval_json(capsys, hopper, "--episodes", "2")
+    assert got["returns"] == plain["returns"]
+
+
+def test_a_gif_reads_back(hopper, tmp_path, capsys):
+    path = tmp_path / "hop.gif"
+    got = _eval_json(capsys, hopper, "--video", path, "--episodes", "1", "--fps", "125")
+    assert got["video"]["every"] == 1
+    with Image.open(path) as gif:
+        assert gif.size == (320, 240) and gif.n_frames == got["video"]["frames"] == got["video"]["lengths"][0] + 1
+        gif.seek(0)
+        first = np.array(gif.convert("RGB"))
+        gif.seek(gif.n_frames - 1)
+        last = np.array(gif.convert("RGB"))
+    assert first.std() > 5 and np.abs(last.astype(int) - first).mean() > 1
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--video", "{tmp}/x.avi"], "give a .mp4 or .gif file"),
+    (["--video", "{tmp}/nowhere/x.mp4"], "does not exist"),
+    (["--video", "{tmp}/x.mp4", "--video-size", "321x240"], "both sides must be even"),
+    (["--video", "{tmp}/x.mp4", "--video-size", "big"], "--video-size takes WIDTHxHEIGHT"),
+])
+def test_bad_video_input_is_one_sentence(args, message, hopper, tmp_path, capsys):
+    assert main(["eval", str(hopper), *[a.replace("{tmp}", str(tmp_path)) for a in args]]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+    assert list(tmp_path.iterdir()) == []
+
+
+def _run_without(hopper, tmp_path, setup, suffix=".mp4", env=None):
+    code = (f"import sys; {setup}; from aced_cli.cli import main; "
+            f"sys.exit(main(['eval', {str(hopper)!r}, '--video', {str(tmp_path / ('x' + suffix))!r}]))")
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env)
+
+
+def test_without_the_video_extra_it_says_how_to_install_it(hopper, tmp_path):
+    proc = _run_without(hopper, tmp_path, "sys.modules['imageio'] = None")
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == "aced: error: --video x.mp4 needs imageio and imageio-ffmpeg: pip install 'aced-cli[video]'"
+    proc = _run_without(hopper, tmp_path, "sys.modules['PIL'] = None", suffix=".gif")
+    assert proc.stderr.strip() == "aced: error: --video x.gif needs Pillow: pip install 'aced-cli[video]'"
+
+
+def test_without_a_working_gl_backend_it_says_what_to_install(hopper, tmp_path):
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "PYOPENGL_PLATFORM")}
+    proc = _run_without(hopper, tmp_path, "import aced_cli.video as v; v.BACKENDS = ('nosuchgl',)", env=env)
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == f"aced: error: {vd.INSTALL_GL}"
+    assert not vd.backend_works("nosuchgl")
+
+
+def test_a_backend_the_user_chose_is_kept(monkeypatch):
+    monkeypatch.setenv("MUJOCO_GL", "osmesa")
+    assert vd.choose_gl_backend() == "osmesa"
