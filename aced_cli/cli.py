@@ -150,6 +150,7 @@ def eval_(
             returns, lengths, frames = vd.record(policy.normalized, gym_env, scaler, episodes, every, seed=seed)
         except vd.VideoError as exc:
             raise UserError(f"environment '{env_id}' {exc}") from None
+        gym_env.close()  # frees the GL context now, while the modules its finalizer needs are alive
         vd.write(video, frames, render_fps / every)
         recorded = {"file": str(video), "frames": len(frames), "width": int(frames[0].shape[1]),
                     "height": int(frames[0].shape[0]), "fps": render_fps / every, "every": every,

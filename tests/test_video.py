@@ -103,3 +103,14 @@ def test_without_a_working_gl_backend_it_says_what_to_install(hopper, tmp_path):
 def test_a_backend_the_user_chose_is_kept(monkeypatch):
     monkeypatch.setenv("MUJOCO_GL", "osmesa")
     assert vd.choose_gl_backend() == "osmesa"
+
+
+@pytest.mark.parametrize("backend", vd.BACKENDS)
+def test_each_working_backend_records_with_a_clean_exit(backend, hopper, tmp_path):
+    if not vd.backend_works(backend):
+        pytest.skip(f"MuJoCo's {backend} backend does not render on this machine")
+    env = dict(os.environ, MUJOCO_GL=backend, PYOPENGL_PLATFORM=backend)
+    proc = subprocess.run([sys.executable, "-m", "aced_cli", "eval", str(hopper), "--episodes", "1", "--video",
+                           str(tmp_path / "x.mp4"), "--json"], capture_output=True, text=True, timeout=120, env=env)
+    assert proc.returncode == 0 and proc.stderr == ""  # no finalizer tracebacks at exit
+    assert json.loads(proc.stdout)["video"]["gl"] == backend
