@@ -8,7 +8,8 @@ Every actor has the same four calls, with parameters passed in and nothing store
     actions = actor.mode(params, obs)                            # deterministic, (B, n)
 
 ``dm`` Dirac mixture (the default), ``sg`` squashed Gaussian (also the SAC actor:
-``log_prob(cache)`` and a ``d_logp`` argument to ``backward``), ``nn`` noisy network,
+``log_prob(cache)`` and a ``d_logp`` argument to ``backward``), ``nf`` normalizing flow
+(the same two, with radial flows between the Gaussian and the tanh), ``nn`` noisy network,
 ``gm`` generator.
 """
 
@@ -25,7 +26,10 @@ LOG_STD_MIN, LOG_STD_MAX = -20.0, 2.0  # SAC's clip of the Gaussian's log std (H
 DM_ATOMS = 32  # atoms per action dimension of the Dirac mixture (DESIGN Sec. 2)
 NOISY_SIGMA0 = 0.5  # factorized noisy-net init sigma0 / sqrt(fan_in) (Fortunato et al., 2018, Sec. 3.2)
 
-POLICIES = ("dm", "sg", "nn", "gm")
+NF_BLOCKS = 4  # radial flow blocks of the nf policy, on the pre-tanh action (as the authors' NF policy)
+
+POLICIES = ("dm", "sg", "nf", "nn", "gm")
+DENSITY_POLICIES = ("sg", "nf")  # those with log_prob: the ones SAC's entropy can use
 
 
 def standard_normal(rng: np.random.Generator, shape: tuple, dtype=np.float32) -> np.ndarray:
@@ -96,7 +100,7 @@ class _OneForwardPerState(Actor):
 
     def sample(self, params, obs, n_samples, rng):
         out, net_cache = nn.forward(params, self._obs(obs))
-        return self._draw(out, net_cache, n_samples, rng)
+        return self._draw(params, out, net_cache, n_samples, rng)
 
     def sample_blocks(self, params, obs_blocks, n_samples, rng) -> list:
         # one forward of all the blocks: one 512-row matmul per layer costs less than two of 256
@@ -105,7 +109,7 @@ class _OneForwardPerState(Actor):
         samples, start = [], 0
         for block in blocks:
             rows = slice(start, start + block.shape[0])  # each block's rows of the output and cache (views)
-            samples.append(self._draw(out[rows], [c[rows] for c in net_cache], n_samples, rng))
+            samples.append(self._draw(params, out[rows], [c[rows] for c in net_cache], n_samples, rng))
             start = rows.stop
         return samples
 
@@ -130,7 +134,7 @@ class DiracMixtureActor(_OneForwardPerState):
         out, net_cache = nn.forward(params, self._obs(obs))
         return out.reshape(obs.shape[0], self.act_dim, self.atoms), net_cache
 
-    def _draw(self, out, net_cache, n_samples, rng):
+    def _draw(self, params, out, net_cache, n_samples, rng):
         atoms = out.reshape(out.shape[0], self.act_dim, self.atoms)
         batch = atoms.shape[0]
         pick = rng.integers(self.atoms, size=(n_samples, batch, self.act_dim))
@@ -174,7 +178,7 @@ class SquashedGaussianActor(_OneForwardPerState):
         log_std = np.clip(raw_log_std, LOG_STD_MIN, LOG_STD_MAX)
         return mu, log_std, raw_log_std
 
-    def _draw(self, out, net_cache, n_samples, rng):
+    def _draw(self, params, out, net_cache, n_samples, rng):
         mu, log_std, raw_log_std = self._heads(out)
         std = np.exp(log_std)
         eps = standard_normal(rng, (n_samples,) + mu.shape, self.dtype)
@@ -198,12 +202,15 @@ class SquashedGaussianActor(_OneForwardPerState):
     def backward(self, params, cache, d_actions, d_logp=None):
         """Gradients from d(loss)/d(actions) (N, B, n) and optionally d(loss)/d(log pi) (N, B)."""
         d_pre = _unsquash_grad(cache["a"], d_actions)
-        d_log_std_direct = 0.0
         if d_logp is not None:
             # log pi = sum_d [-eps^2/2 - log_std - log(1 - tanh(pre)^2)] with eps held fixed:
-            # d/d(pre) of -log(1 - tanh^2) is 2 tanh(pre), d/d(log_std) of the Gaussian is -1.
+            # d/d(pre) of -log(1 - tanh^2) is 2 tanh(pre)
             d_pre = d_pre + d_logp[..., None] * (2.0 * cache["a"])
-            d_log_std_direct = -d_logp.sum(axis=0)[:, None]
+        return self._gaussian_backward(params, cache, d_pre, d_logp)
+
+    def _gaussian_backward(self, params, cache, d_pre, d_logp):
+        """Gradients from d(loss)/d(mu + std * eps) and d(loss)/d(log pi) through its -log_std term."""
+        d_log_std_direct = 0.0 if d_logp is None else -d_logp.sum(axis=0)[:, None]  # d/d(log_std) of it: -1
         d_mu = d_pre.sum(axis=0)
         d_log_std = (d_pre * cache["eps"]).sum(axis=0) * cache["std"] + d_log_std_direct
         d_log_std = d_log_std * cache["in_range"]  # the clip passes no gradient outside its range
@@ -213,6 +220,130 @@ class SquashedGaussianActor(_OneForwardPerState):
     def mode(self, params, obs):
         mu = self._heads(nn.forward(params, self._obs(obs))[0])[0]
         return _squash(mu)
+
+
+# ---------------------------------------------------------------------------
+# NF: normalizing flow (a squashed Gaussian with radial flows before the tanh)
+
+
+def softplus(x: np.ndarray) -> np.ndarray:
+    return np.logaddexp(0.0, x)
+
+
+def sigmoid(x: np.ndarray) -> np.ndarray:
+    return 0.5 * (1.0 + np.tanh(0.5 * x))  # the derivative of softplus, without overflow
+
+
+def radial_params(z0: np.ndarray, alpha_raw: np.ndarray, beta_raw: np.ndarray):
+    """alpha = softplus(alpha_raw) > 0 and beta = -alpha + softplus(beta_raw) > -alpha: the
+    conditions under which a radial flow is invertible (Rezende & Mohamed, 2015, App. A.2)."""
+    alpha = softplus(alpha_raw)
+    return z0, alpha, -alpha + softplus(beta_raw)
+
+
+def radial_forward(x: np.ndarray, z0: np.ndarray, alpha, beta):
+    """y = x + beta h (x - z0), h = 1 / (alpha + r), r = ||x - z0||; and log |det dy/dx|.
+
+    x (..., n) -> y (..., n), log_det (...). With u = 1 + beta h and v = 1 + beta alpha h^2
+    (= u + beta h'(r) r, h' = -h^2): log |det| = (n - 1) log u + log v.
+    """
+    n = x.shape[-1]
+    z = x - z0
+    r = np.sqrt((z * z).sum(axis=-1, keepdims=True))
+    h = 1.0 / (alpha + r)
+    u = 1.0 + beta * h
+    v = 1.0 + beta * alpha * h * h
+    y = x + (beta * h) * z
+    log_det = ((n - 1) * np.log(u) + np.log(v))[..., 0]
+    return y, log_det, (z, r, h, u, v)
+
+
+def radial_backward(dy: np.ndarray, d_log_det: np.ndarray | None, cache, alpha, beta):
+    """(dx, dz0, dalpha, dbeta) of ``radial_forward`` from dL/dy (..., n) and dL/d(log_det) (...)."""
+    z, r, h, u, v = cache
+    n = z.shape[-1]
+    z_unit = z / np.maximum(r, np.finfo(z.dtype).tiny)
+    z_dy = (z * dy).sum(axis=-1, keepdims=True)
+    # y depends on x - z0 through beta h(r) z: its input gradient J_z^T dy (J_z symmetric)
+    dz = (beta * h) * dy - (beta * h * h) * z_dy * z_unit
+    d_alpha = -(beta * h * h * z_dy).sum()
+    d_beta = (h * z_dy).sum()
+    if d_log_det is not None:
+        g = d_log_det[..., None]
+        dld_dh = (n - 1) * beta / u + 2.0 * alpha * beta * h / v
+        dz = dz + g * (-h * h * dld_dh) * z_unit  # through r
+        d_alpha = d_alpha + (g * (-h * h * dld_dh + beta * h * h / v)).sum()
+        d_beta = d_beta + (g * ((n - 1) * h / u + alpha * h * h / v)).sum()
+    dx = dy + dz
+    dz0 = -dz.reshape(-1, n).sum(axis=0)
+    return dx, dz0, d_alpha, d_beta
+
+
+@dataclass(frozen=True)
+class NormalizingFlowActor(SquashedGaussianActor):
+    """a = tanh(f_K(...f_1(mu + std * eps))), eps ~ N(0, I): a state-conditioned Gaussian, then
+    ``blocks`` radial flows whose parameters (z0, alpha_raw, beta_raw per block) are shared by
+    all states, then the tanh. Each block is invertible for any raw values (``radial_params``);
+    at init beta = 0, so the flow starts as the identity and the actor as ``sg``."""
+
+    blocks: int = NF_BLOCKS
+    kind = "nf"
+
+    def init(self, rng):
+        params = super().init(rng)
+        for k in range(self.blocks):
+            params[f"flow{k}_z0"] = rng.normal(0.0, 0.5, self.act_dim).astype(self.dtype)
+            params[f"flow{k}_alpha"] = np.zeros(1, dtype=self.dtype)  # alpha = log 2
+            params[f"flow{k}_beta"] = np.zeros(1, dtype=self.dtype)  # beta = -alpha + log 2 = 0
+        return params
+
+    def _block(self, params, k):
+        return radial_params(params[f"flow{k}_z0"], params[f"flow{k}_alpha"], params[f"flow{k}_beta"])
+
+    def _flow(self, params, x):
+        caches, log_det = [], np.zeros(x.shape[:-1], dtype=x.dtype)
+        for k in range(self.blocks):
+            z0, alpha, beta = self._block(params, k)
+            x, ld, c = radial_forward(x, z0, alpha, beta)
+            log_det += ld
+            caches.append(c)
+        return x, log_det, caches
+
+    def _draw(self, params, out, net_cache, n_samples, rng):
+        a, cache = super()._draw(params, out, net_cache, n_samples, rng)
+        x, log_det, flow_cache = self._flow(params, cache["pre"])
+        a = _squash(x)
+        cache.update(pre_flow=cache["pre"], pre=x, a=a, flow=flow_cache, flow_log_det=log_det)
+        return a, cache
+
+    @staticmethod
+    def log_prob(cache) -> np.ndarray:
+        """log pi(a|s), (N, B): the Gaussian's log density minus every block's log |det| and the tanh's."""
+        return SquashedGaussianActor.log_prob(cache) - cache["flow_log_det"]
+
+    def backward(self, params, cache, d_actions, d_logp=None):
+        """Gradients from d(loss)/d(actions) (N, B, n) and optionally d(loss)/d(log pi) (N, B)."""
+        a = cache["a"]
+        d_x = _unsquash_grad(a, d_actions)
+        if d_logp is not None:
+            d_x = d_x + d_logp[..., None] * (2.0 * a)  # -log(1 - tanh(x)^2), as in sg
+        d_log_det = None if d_logp is None else -d_logp  # log pi holds -sum of the blocks' log |det|
+        grads = {}
+        for k in reversed(range(self.blocks)):
+            z0, alpha, beta = self._block(params, k)
+            d_x, d_z0, d_alpha, d_beta = radial_backward(d_x, d_log_det, cache["flow"][k], alpha, beta)
+            alpha_raw, beta_raw = params[f"flow{k}_alpha"], params[f"flow{k}_beta"]
+            grads[f"flow{k}_z0"] = d_z0.astype(self.dtype)
+            grads[f"flow{k}_alpha"] = ((d_alpha - d_beta) * sigmoid(alpha_raw)).astype(self.dtype)
+            grads[f"flow{k}_beta"] = (d_beta * sigmoid(beta_raw)).astype(self.dtype)
+        # d_x is now the gradient at the Gaussian sample: the sg backward from there
+        grads.update(self._gaussian_backward(params, cache, d_x, d_logp))
+        return grads
+
+    def mode(self, params, obs):
+        """tanh of the flow of the Gaussian's mean (as sg's mode is tanh(mu))."""
+        mu = self._heads(nn.forward(params, self._obs(obs))[0])[0]
+        return _squash(self._flow(params, mu)[0])
 
 
 # ---------------------------------------------------------------------------
@@ -345,12 +476,13 @@ class GeneratorActor(Actor):
         return self._run(params, obs, np.zeros((obs.shape[0], self.z_dim), dtype=self.dtype))[0]
 
 
-_ACTORS = {"dm": DiracMixtureActor, "sg": SquashedGaussianActor, "nn": NoisyNetActor, "gm": GeneratorActor}
+_ACTORS = {"dm": DiracMixtureActor, "sg": SquashedGaussianActor, "nf": NormalizingFlowActor, "nn": NoisyNetActor,
+           "gm": GeneratorActor}
 
 
 def make_actor(policy: str, obs_dim: int, act_dim: int, hidden=(256, 256), dtype=np.float32, **options) -> Actor:
-    """The actor of architecture ``policy`` (one of dm, sg, nn, gm); ``options`` are its own
-    fields, e.g. ``atoms=64`` for dm or ``noise_dim=4`` for gm."""
+    """The actor of architecture ``policy`` (one of dm, sg, nf, nn, gm); ``options`` are its own
+    fields, e.g. ``atoms=64`` for dm, ``noise_dim=4`` for gm or ``blocks=2`` for nf."""
     if policy not in _ACTORS:
         raise ValueError(f"unknown policy '{policy}': choose one of {', '.join(POLICIES)}")
     return _ACTORS[policy](obs_dim=int(obs_dim), act_dim=int(act_dim), hidden=tuple(int(h) for h in hidden),

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import ged, nn
-from .actors import make_actor
+from .actors import DENSITY_POLICIES, make_actor
 from .buffer import Batch
 from .config import TrainConfig
 
@@ -18,11 +18,12 @@ from .config import TrainConfig
 class Agent:
     def __init__(self, config: TrainConfig, obs_dim: int, act_dim: int, rng: np.random.Generator,
                  dtype=np.float32):
-        if config.reg == "entropy" and config.policy != "sg":
-            raise ValueError("the entropy regularizer (SAC) needs a density: use it with the sg policy")
+        if config.reg == "entropy" and config.policy not in DENSITY_POLICIES:
+            raise ValueError(f"the entropy regularizer (SAC) needs a density: use it with the "
+                             f"{' or '.join(DENSITY_POLICIES)} policy")
         self.config = config
         self.obs_dim, self.act_dim, self.dtype = int(obs_dim), int(act_dim), dtype
-        self.actor = make_actor(config.policy, obs_dim, act_dim, config.hidden, dtype)
+        self.actor = make_actor(config.policy, obs_dim, act_dim, config.hidden, dtype, **config.actor_options)
         self.actor_params = self.actor.init(rng)
         # qf1 and qf2 are members 0 and 1 of one stacked network: one batched matmul per layer
         self.qf_params = nn.init_mlp(rng, (obs_dim + act_dim, *config.hidden, 1), ensemble=2, dtype=dtype)
@@ -44,6 +45,8 @@ class Agent:
         if cfg.reg == "entropy":
             return -float(self.act_dim)
         phi = self.phi or "power-0.5"  # gmd has no phi: its target ignores it
+        if cfg.joint and cfg.reg == "ged":
+            return ged.joint_target_value(phi, self.act_dim, cfg.target_std)
         return ged.target_value(phi, self.act_dim, cfg.target_std, reg=cfg.reg)
 
     @property
@@ -54,19 +57,23 @@ class Agent:
             return self.config.fixed_alpha
         return float(np.exp(self.log_alpha["log_alpha"][0]))
 
-    def regularizer(self, actions: np.ndarray, cache, need_grad: bool = True):
+    def regularizer(self, actions: np.ndarray, cache, need_grad: bool = True, rng: np.random.Generator | None = None):
         """F^(s) per state (B,), and its gradients w.r.t. the actions (N, B, n) and w.r.t. log pi (N, B).
 
         A gradient that does not apply (or ``need_grad=False``, for the critic target) is None.
+        The joint form (``joint``) draws its Monte Carlo uniform samples from ``rng``.
         """
         reg, dtype = self.config.reg, self.dtype  # the networks' precision (float32: half the cost at N = 32)
+        per_dim = not self.config.joint
         if reg == "ged":
-            values, d_actions = ged.regularizer_value_and_grad(actions, self.phi, need_grad=need_grad, dtype=dtype)
+            values, d_actions = ged.regularizer_value_and_grad(actions, self.phi, per_dim=per_dim,
+                                                               n_uniform=self.config.joint_samples, rng=rng,
+                                                               need_grad=need_grad, dtype=dtype)
         elif reg == "internal":
-            values, d_actions = ged.internal_energy_value_and_grad(actions, self.phi, need_grad=need_grad,
-                                                                   dtype=dtype)
+            values, d_actions = ged.internal_energy_value_and_grad(actions, self.phi, per_dim=per_dim,
+                                                                   need_grad=need_grad, dtype=dtype)
         elif reg == "gmd":
-            values, d_actions = ged.gmd_value_and_grad(actions, dtype=dtype)
+            values, d_actions = ged.gmd_value_and_grad(actions, per_dim=per_dim, dtype=dtype)
         elif reg == "entropy":
             # F^ = -(1/N) sum_i log pi(a^i|s): the entropy estimate of SAC
             logp = self.actor.log_prob(cache)
@@ -101,7 +108,7 @@ class Agent:
         #    the target's actions at s' come from the same actor forward (the actor has not moved)
         (a_pi, pi_cache), next_sample = self.actor.sample_blocks(
             self.actor_params, (batch.obs, batch.next_obs), self.config.n, rng)
-        f_s, df_da, df_dlogp = self.regularizer(a_pi, pi_cache)
+        f_s, df_da, df_dlogp = self.regularizer(a_pi, pi_cache, rng=rng)
 
         # 2. alpha: minimize log_alpha * mean(F^(s) - T), pushing mean F^ towards the target T
         alpha_loss = 0.0
@@ -138,7 +145,7 @@ class Agent:
         if next_sample is None:
             next_sample = self.actor.sample(self.actor_params, batch.next_obs, self.config.n, rng)
         a_next, next_cache = next_sample
-        f_next = self.regularizer(a_next, next_cache, need_grad=False)[0] if alpha else 0.0
+        f_next = self.regularizer(a_next, next_cache, need_grad=False, rng=rng)[0] if alpha else 0.0
         q_next, _ = self._q_samples(self.qf_target_params, batch.next_obs, a_next[: self.config.q_samples])
         v_next = q_next.mean(axis=0) + alpha * f_next
         return (batch.rewards + self.config.gamma * (1.0 - batch.terminated) * v_next).astype(self.dtype)

@@ -124,7 +124,22 @@ def load_agent_checkpoint(path: str | Path, weights_only: bool = False):
     from .agent import Agent
     from .config import TrainConfig
 
+    import dataclasses
+
+    from .trainer import RunError, validate
+
     arrays, meta = load_npz(path)
+    known = {f.name for f in dataclasses.fields(TrainConfig)}
+    unknown = sorted(set(meta.get("config", {})) - known)
+    if unknown:
+        raise CheckpointError(f"{path} has settings this version of aced does not know ({', '.join(unknown)}); "
+                              "it was written by a newer aced-cli")
+    try:
+        validate(TrainConfig.from_dict(meta["config"]))
+    except RunError as exc:
+        raise CheckpointError(f"{path} holds a run this version of aced cannot build: {exc}") from None
+    except (KeyError, TypeError, ValueError) as exc:
+        raise CheckpointError(f"{path} has unreadable settings: {exc}") from None
     try:
         config = TrainConfig.from_dict(meta["config"])
         spaces = meta["spaces"]

@@ -48,6 +48,10 @@ def train(
     policy: str = _opt("policy"),
     reg: str = _opt("reg"),
     phi: str = _opt("phi"),
+    joint: bool = typer.Option(False, "--joint", help=help_of("joint")),
+    joint_samples: int = _opt("joint_samples"),
+    atoms: int = _opt("atoms"),
+    noise_dim: int = _opt("noise_dim"),
     n: int = _opt("n"),
     n_q: int = _opt("n_q"),
     alpha: str = _opt("alpha"),
@@ -86,7 +90,8 @@ def train(
                             f"--quiet may go with it, not {flags}")
         resume_run(resume, steps=steps if _on_command_line(ctx, "steps") else None, quiet=quiet, threads=threads or None)
         return
-    config = TrainConfig(env=env, policy=policy, reg=reg, phi=phi, n=n, n_q=n_q, alpha=alpha.strip().lower(),
+    config = TrainConfig(env=env, policy=policy, reg=reg, phi=phi, joint=joint, joint_samples=joint_samples,
+                         atoms=atoms, noise_dim=noise_dim, n=n, n_q=n_q, alpha=alpha.strip().lower(),
                          target_std=target_std, steps=steps, seed=seed, learning_starts=learning_starts,
                          batch_size=batch_size, hidden=_parse_hidden(hidden), lr=lr, buffer_size=buffer_size,
                          gamma=gamma, tau=tau, eval_every=eval_every, eval_episodes=eval_episodes,

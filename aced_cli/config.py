@@ -15,9 +15,16 @@ def _f(default, help: str):
 @dataclass(frozen=True)
 class TrainConfig:
     env: str = _f("Hopper-v4", "Gymnasium environment id (module:EnvId for your own registered envs)")
-    policy: str = _f("dm", "policy architecture: dm (Dirac mixture), sg (squashed Gaussian), nn (noisy net), gm (generator)")
-    reg: str = _f("ged", "regularizer: ged, internal (pair term only), gmd (Gini mean difference), entropy (SAC), none")
+    policy: str = _f("dm", "policy architecture: dm (Dirac mixture), sg (squashed Gaussian), nf (normalizing flow), "
+                           "nn (noisy net), gm (generator)")
+    reg: str = _f("ged", "regularizer: ged, internal (pair term only), gmd (Gini mean difference), entropy (SAC; "
+                         "needs sg or nf), none")
     phi: str = _f("power-0.25", "GED kernel phi: power-K (0<K<1), log, log1p-K, frac-K, exp-K (K>0)")
+    joint: bool = _f(False, "the joint form -d_phi^2 of the regularizer (Table 2, row 1) instead of the "
+                            "per-dimension one (row 2, the paper's choice)")
+    joint_samples: int = _f(16, "with --joint: uniform draws per state of its Monte Carlo uniform term")
+    atoms: int = _f(32, "atoms per action dimension of the dm policy")
+    noise_dim: int = _f(0, "noise dimension of the gm policy (0: the action dimension)")
     n: int = _f(2, "actions sampled per state for the regularizer and the Q averages (N >= 2)")
     n_q: int = _f(0, "of the N samples, how many the critics score in the actor objective and the target "
                    "(0: all N, the paper's choice); fewer is also unbiased and cheaper, the regularizer always uses all N")
@@ -41,6 +48,11 @@ class TrainConfig:
     def q_samples(self) -> int:
         """How many of the N samples per state the critics score."""
         return self.n_q or self.n
+
+    @property
+    def actor_options(self) -> dict:
+        """The architecture's own settings, for ``actors.make_actor``."""
+        return {"dm": {"atoms": self.atoms}, "gm": {"noise_dim": self.noise_dim}}.get(self.policy, {})
 
     @property
     def fixed_alpha(self) -> float | None:

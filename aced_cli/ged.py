@@ -558,6 +558,28 @@ def target_value(phi: str | Phi, n: int, std: float = 0.09, reg: str = "ged") ->
     return n * _target_value_1d(get_phi(phi), float(std), reg)
 
 
+@lru_cache(maxsize=None)
+def joint_target_value(phi: str | Phi, n: int, std: float = 0.09) -> float:
+    """T of the joint form: -d_phi^2 between the law of tanh(std Z), Z ~ N(0, I_n), and u.
+
+    E phi(||a - a'||^2 + eps) - 2 E phi(||a - y||^2) + C_joint, a, a' iid, y ~ u: a fixed-seed
+    Monte Carlo over 2^20 draws (deterministic); for n = 1 it equals ``target_value``.
+    """
+    if not std > 0:
+        raise ValueError(f"the target std must be > 0, got {std}")
+    phi = get_phi(phi)
+    rng = np.random.default_rng(20201206)
+    pair = cross = 0.0
+    chunks, size = 16, 65536
+    for _ in range(chunks):
+        a = np.tanh(std * rng.standard_normal((size, n)))
+        b = np.tanh(std * rng.standard_normal((size, n)))
+        y = rng.uniform(-1.0, 1.0, (size, n))
+        pair += float(phi(np.einsum("kd,kd->k", a - b, a - b) + EPS).sum())
+        cross += float(phi(np.einsum("kd,kd->k", a - y, a - y)).sum())
+    return (pair - 2.0 * cross) / (chunks * size) + joint_pair_constant(phi, n)
+
+
 @lru_cache(maxsize=1)
 def _target_nodes():
     """Gauss-Hermite nodes for N(0, 1) and Gauss-Legendre nodes on [0, 1], computed once."""

@@ -24,7 +24,7 @@ from pathlib import Path
 
 from .config import TrainConfig
 from .runs import RunFolderError, algorithmic_settings, checkpoint_step, read_config, read_progress
-from .variants import Variant, format_value
+from .variants import Variant, as_flags, format_value
 
 
 class SweepError(ValueError):
@@ -133,10 +133,7 @@ def command(spec: RunSpec, threads: int, python: str | None = None) -> list[str]
     base = [python or sys.executable, "-m", "aced_cli", "train"]
     if spec.state == "partial":
         return base + ["--resume", str(spec.path), "--steps", str(spec.config.steps), "--threads", str(threads)]
-    args = []
-    for k, v in spec.config.to_dict().items():
-        if k != "threads":
-            args += [f"--{k.replace('_', '-')}", format_value(v)]
+    args = as_flags({k: v for k, v in spec.config.to_dict().items() if k != "threads"})
     # --force: a folder whose run stopped before its first checkpoint is started over
     return base + args + ["--threads", str(threads), "--out", str(spec.path), "--force"]
 

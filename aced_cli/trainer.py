@@ -52,15 +52,24 @@ def default_run_dir(config: TrainConfig) -> Path:
 def validate(config: TrainConfig) -> None:
     """Refuse settings that cannot make a run, with one sentence each."""
     from . import ged
-    from .actors import POLICIES
+    from .actors import DENSITY_POLICIES, POLICIES
     from .config import REGULARIZERS
 
     if config.policy not in POLICIES:
         raise RunError(f"unknown policy '{config.policy}': choose one of {', '.join(POLICIES)}")
     if config.reg not in REGULARIZERS:
         raise RunError(f"unknown regularizer '{config.reg}': choose one of {', '.join(REGULARIZERS)}")
-    if config.reg == "entropy" and config.policy != "sg":
-        raise RunError("the entropy regularizer (SAC) needs a density: use it with --policy sg")
+    if config.reg == "entropy" and config.policy not in DENSITY_POLICIES:
+        raise RunError(f"the entropy regularizer (SAC) needs a density: use it with --policy "
+                       f"{' or '.join(DENSITY_POLICIES)}")
+    if config.atoms < 1:
+        raise RunError(f"--atoms must be at least 1, got {config.atoms}")
+    if config.noise_dim < 0:
+        raise RunError(f"--noise-dim must be >= 0 (0: the action dimension), got {config.noise_dim}")
+    if config.joint_samples < 1:
+        raise RunError(f"--joint-samples must be at least 1, got {config.joint_samples}")
+    if config.joint and config.reg not in ("ged", "internal", "gmd"):
+        raise RunError(f"--joint is a form of the ged, internal and gmd regularizers, not of '{config.reg}'")
     if config.reg in ("ged", "internal"):
         try:
             ged.get_phi(config.phi)

@@ -25,7 +25,7 @@ class Variant:
         return dataclasses.replace(DEFAULTS, **{**common, **self.overrides})
 
     def flags(self) -> str:
-        return " ".join(f"--{k.replace('_', '-')} {format_value(v)}" for k, v in self.overrides.items()) or "(defaults)"
+        return " ".join(as_flags(self.overrides)) or "(defaults)"
 
 
 # Table 3 of the paper: policy architecture x phi, all with N = 2 and automatic alpha.
@@ -45,6 +45,18 @@ _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
 
 class VariantError(ValueError):
     """Bad variant or train flags, with one sentence saying why."""
+
+
+def as_flags(settings: dict) -> list[str]:
+    """Settings as ``aced train`` arguments: ``{"n": 32, "joint": True}`` -> ``["--n", "32", "--joint"]``."""
+    out = []
+    for k, v in settings.items():
+        flag = f"--{k.replace('_', '-')}"
+        if isinstance(v, bool):
+            out += [flag] if v else []
+        else:
+            out += [flag, format_value(v)]
+    return out
 
 
 def format_value(value) -> str:
@@ -90,6 +102,12 @@ def parse_train_flags(args: list[str] | str, where: str = "") -> dict:
             close = difflib.get_close_matches(flag, known, n=1)
             hint = f" (did you mean --{close[0]}?)" if close else ""
             raise VariantError(f"unknown aced train option --{flag}{at}{hint}")
+        if isinstance(getattr(DEFAULTS, known[flag]), bool):  # a switch such as --joint
+            if eq:
+                raise VariantError(f"--{flag}{at} is a switch and takes no value")
+            settings[known[flag]] = True
+            i += 1
+            continue
         if not eq:
             if i + 1 >= len(args):
                 raise VariantError(f"--{flag}{at} needs a value")

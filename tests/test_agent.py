@@ -123,7 +123,7 @@ def regularizer_ref(agent, obs, a):
     return np.zeros(a.shape[1])
 
 
-VALID = [(p, r) for p in actors.POLICIES for r in REGULARIZERS if r != "entropy" or p == "sg"]
+VALID = [(p, r) for p in actors.POLICIES for r in REGULARIZERS if r != "entropy" or p in actors.DENSITY_POLICIES]
 
 
 # ---------------------------------------------------------------------------
@@ -149,7 +149,7 @@ def test_critic_loss_and_grads_match_finite_differences(seed):
 # Actor objective, end to end
 
 
-ACTOR_CASES = [("dm", "ged"), ("sg", "ged"), ("gm", "ged"), ("nn", "ged"), ("dm", "internal"),
+ACTOR_CASES = [("dm", "ged"), ("sg", "ged"), ("nf", "ged"), ("gm", "ged"), ("nn", "ged"), ("dm", "internal"),
                ("gm", "internal"), ("sg", "gmd"), ("gm", "gmd"), ("sg", "entropy"), ("dm", "none"), ("nn", "none")]
 
 
@@ -436,3 +436,37 @@ def test_load_state_dict_rejects_other_networks():
     c = make_agent(1, policy="sg")
     with pytest.raises(ValueError):
         c.load_state_dict(a.state_dict())
+
+
+# ---------------------------------------------------------------------------
+# Settings the agent passes on: the joint form, the atoms of dm, the noise of gm
+
+
+def test_joint_makes_the_agent_use_the_joint_regularizer_and_its_target():
+    agent = make_agent(0, joint=True, joint_samples=5, n=3)
+    per_dim = make_agent(0, n=3)
+    a = np.random.default_rng(1).uniform(-0.9, 0.9, size=(3, 4, ACT_DIM))
+    values, grads, _ = agent.regularizer(a, None, rng=np.random.default_rng(7))
+    ref_v, ref_g = ged.regularizer_value_and_grad(a, "power-0.25", per_dim=False, n_uniform=5,
+                                                  rng=np.random.default_rng(7))
+    np.testing.assert_array_equal(values, ref_v)
+    np.testing.assert_array_equal(grads, ref_g)
+    assert not np.allclose(values, per_dim.regularizer(a, None)[0])
+    assert agent.target == ged.joint_target_value("power-0.25", ACT_DIM, 0.09) != per_dim.target
+    # an update draws the Monte Carlo uniforms from the run's Generator: same seed, same update
+    batch = make_batch(2, batch=5, dtype=np.float32)
+    twin = make_agent(0, joint=True, joint_samples=5, n=3)
+    m1, m2 = agent.update(batch, np.random.default_rng(3)), twin.update(batch, np.random.default_rng(3))
+    assert m1 == m2 and math.isfinite(m1["actor_loss"])
+
+
+def test_the_joint_target_is_the_per_dimension_one_in_one_dimension():
+    for phi in ("power-0.25", "log", "power-0.5"):
+        assert ged.joint_target_value(phi, 1) == pytest.approx(ged.target_value(phi, 1), abs=2e-3)
+
+
+def test_atoms_and_noise_dim_reach_the_actor():
+    dm = make_agent(0, policy="dm", atoms=4)
+    assert dm.actor.atoms == 4 and dm.actor_params["W2"].shape == (5, ACT_DIM * 4)
+    gm = make_agent(0, policy="gm", noise_dim=7)
+    assert gm.actor.z_dim == 7 and gm.actor_params["W0"].shape == (OBS_DIM + 7, 6)

@@ -1,4 +1,4 @@
-"""Learning that actually happens: ACED and SAC solve Pendulum-v1 within 12,000 steps.
+"""Learning that actually happens: ACED and SAC (each also with the flow policy) solve Pendulum-v1 within 12,000 steps.
 
 A random policy scores about -1200 on Pendulum-v1; -400 needs a policy that swings up
 and balances from most starts. Each run stops at its first evaluation at or above the
@@ -15,7 +15,9 @@ THRESHOLD = -400.0
 @pytest.mark.parametrize("overrides", [
     dict(),  # ACED with the paper's defaults: DM policy, GED with power-0.25, N = 2, automatic alpha
     dict(reg="entropy", policy="sg"),  # SAC
-], ids=["aced-dm-power0.25", "sac"])
+    dict(policy="nf"),  # ACED-NF: the flow policy without its density
+    dict(reg="entropy", policy="nf"),  # SAC-NF: the flow's density and log-determinants in the entropy
+], ids=["aced-dm-power0.25", "sac", "aced-nf", "sac-nf"])
 def test_pendulum_is_solved_within_12000_steps(overrides, tmp_path):
     evaluations = []
 
