@@ -242,25 +242,26 @@ def radial_params(z0: np.ndarray, alpha_raw: np.ndarray, beta_raw: np.ndarray):
 
 
 def radial_forward(x: np.ndarray, z0: np.ndarray, alpha, beta):
-    """y = x + beta h (x - z0), h = 1 / (alpha + r), r = ||x - z0||; and log |det dy/dx|.
-
-    x (..., n) -> y (..., n), log_det (...). With u = 1 + beta h and v = 1 + beta alpha h^2
-    (= u + beta h'(r) r, h' = -h^2): log |det| = (n - 1) log u + log v.
-    """
-    n = x.shape[-1]
+    """y = x + beta h (x - z0), h = 1 / (alpha + r), r = ||x - z0||: x (..., n) -> y (..., n),
+    and the cache of ``radial_log_det`` and ``radial_backward``."""
     z = x - z0
     r = np.sqrt((z * z).sum(axis=-1, keepdims=True))
     h = 1.0 / (alpha + r)
-    u = 1.0 + beta * h
-    v = 1.0 + beta * alpha * h * h
-    y = x + (beta * h) * z
-    log_det = ((n - 1) * np.log(u) + np.log(v))[..., 0]
-    return y, log_det, (z, r, h, u, v)
+    return x + (beta * h) * z, (z, r, h)
+
+
+def radial_log_det(cache, alpha, beta) -> np.ndarray:
+    """log |det dy/dx| of ``radial_forward``, (...): with u = 1 + beta h and v = 1 + beta alpha h^2
+    (= u + beta h'(r) r, h' = -h^2), (n - 1) log u + log v. Only a density needs it (SAC)."""
+    z, _, h = cache
+    n = z.shape[-1]
+    return ((n - 1) * np.log(1.0 + beta * h) + np.log(1.0 + beta * alpha * h * h))[..., 0]
 
 
 def radial_backward(dy: np.ndarray, d_log_det: np.ndarray | None, cache, alpha, beta):
-    """(dx, dz0, dalpha, dbeta) of ``radial_forward`` from dL/dy (..., n) and dL/d(log_det) (...)."""
-    z, r, h, u, v = cache
+    """(dx, dz0, dalpha, dbeta) of ``radial_forward`` from dL/dy (..., n), and of ``radial_log_det``
+    from dL/d(log_det) (...) when it is given."""
+    z, r, h = cache
     n = z.shape[-1]
     z_unit = z / np.maximum(r, np.finfo(z.dtype).tiny)
     z_dy = (z * dy).sum(axis=-1, keepdims=True)
@@ -270,6 +271,7 @@ def radial_backward(dy: np.ndarray, d_log_det: np.ndarray | None, cache, alpha, 
     d_beta = (h * z_dy).sum()
     if d_log_det is not None:
         g = d_log_det[..., None]
+        u, v = 1.0 + beta * h, 1.0 + beta * alpha * h * h
         dld_dh = (n - 1) * beta / u + 2.0 * alpha * beta * h / v
         dz = dz + g * (-h * h * dld_dh) * z_unit  # through r
         d_alpha = d_alpha + (g * (-h * h * dld_dh + beta * h * h / v)).sum()
@@ -301,25 +303,29 @@ class NormalizingFlowActor(SquashedGaussianActor):
         return radial_params(params[f"flow{k}_z0"], params[f"flow{k}_alpha"], params[f"flow{k}_beta"])
 
     def _flow(self, params, x):
-        caches, log_det = [], np.zeros(x.shape[:-1], dtype=x.dtype)
+        """x through every block; the caches, with each block's alpha and beta, for log_prob and backward."""
+        caches = []
         for k in range(self.blocks):
             z0, alpha, beta = self._block(params, k)
-            x, ld, c = radial_forward(x, z0, alpha, beta)
-            log_det += ld
-            caches.append(c)
-        return x, log_det, caches
+            x, c = radial_forward(x, z0, alpha, beta)
+            caches.append((c, alpha, beta))
+        return x, caches
 
     def _draw(self, params, out, net_cache, n_samples, rng):
         a, cache = super()._draw(params, out, net_cache, n_samples, rng)
-        x, log_det, flow_cache = self._flow(params, cache["pre"])
+        x, flow_cache = self._flow(params, cache["pre"])
         a = _squash(x)
-        cache.update(pre_flow=cache["pre"], pre=x, a=a, flow=flow_cache, flow_log_det=log_det)
+        cache.update(pre_flow=cache["pre"], pre=x, a=a, flow=flow_cache)
         return a, cache
 
     @staticmethod
     def log_prob(cache) -> np.ndarray:
-        """log pi(a|s), (N, B): the Gaussian's log density minus every block's log |det| and the tanh's."""
-        return SquashedGaussianActor.log_prob(cache) - cache["flow_log_det"]
+        """log pi(a|s), (N, B): the Gaussian's log density minus every block's log |det| and the tanh's.
+
+        Computed only when asked (SAC-NF): ACED never needs the density, nor pays for it.
+        """
+        log_det = sum(radial_log_det(c, alpha, beta) for c, alpha, beta in cache["flow"])
+        return SquashedGaussianActor.log_prob(cache) - log_det
 
     def backward(self, params, cache, d_actions, d_logp=None):
         """Gradients from d(loss)/d(actions) (N, B, n) and optionally d(loss)/d(log pi) (N, B)."""
@@ -330,8 +336,8 @@ class NormalizingFlowActor(SquashedGaussianActor):
         d_log_det = None if d_logp is None else -d_logp  # log pi holds -sum of the blocks' log |det|
         grads = {}
         for k in reversed(range(self.blocks)):
-            z0, alpha, beta = self._block(params, k)
-            d_x, d_z0, d_alpha, d_beta = radial_backward(d_x, d_log_det, cache["flow"][k], alpha, beta)
+            block_cache, alpha, beta = cache["flow"][k]
+            d_x, d_z0, d_alpha, d_beta = radial_backward(d_x, d_log_det, block_cache, alpha, beta)
             alpha_raw, beta_raw = params[f"flow{k}_alpha"], params[f"flow{k}_beta"]
             grads[f"flow{k}_z0"] = d_z0.astype(self.dtype)
             grads[f"flow{k}_alpha"] = ((d_alpha - d_beta) * sigmoid(alpha_raw)).astype(self.dtype)

@@ -26,11 +26,16 @@ VARIANTS = [
     ("ACED sg N=2", dict(policy="sg")),
     ("ACED sg N=32", dict(policy="sg", n=32)),
     ("ACED sg N=32 --n-q 2", dict(policy="sg", n=32, n_q=2)),
+    ("ACED nf N=2", dict(policy="nf")),
     ("ACED dm N=2 (default)", dict(policy="dm")),
     ("ACED nn N=2", dict(policy="nn")),
     ("ACED gm N=2", dict(policy="gm")),
     ("SAC sg", dict(policy="sg", reg="entropy")),
+    ("SAC nf", dict(policy="nf", reg="entropy")),
 ]
+# the paper's Table 4 (HalfCheetah-v2, 2M steps on one RTX 2080Ti, hours): the columns we time too
+PAPER_TABLE4_HOURS = {"ACED sg N=2": 9.80, "ACED sg N=32": 11.14, "ACED nf N=2": 12.27, "SAC sg": 10.05,
+                      "SAC nf": 18.75}
 BASELINE = "SAC sg"
 DEFAULT_VARIANT = "ACED dm N=2 (default)"
 NUMPY_VARIANT = "ACED dm N=2, NumPy only"  # the default with the fused kernels off (when numba is there)
@@ -223,9 +228,22 @@ def run(env_id: str = "Hopper-v4", steps: int = 2000, warmup: int = 2000, thread
         "n32_nq2_vs_n2": results["updates"]["ACED sg N=2"] / results["updates"]["ACED sg N=32 --n-q 2"],
         "n32_vs_n2": results["updates"]["ACED sg N=2"] / results["updates"]["ACED sg N=32"],
     }
+    results["table4"] = table4(results["updates"])
     if numpy_only:
         results["ratios"]["fused_vs_numpy"] = results["updates"][DEFAULT_VARIANT] / results["updates"][NUMPY_VARIANT]
     return results
+
+
+def table4(rates: dict) -> list[dict]:
+    """The ratios the paper's Table 4 shows, ours (from updates/s) beside the paper's (from hours):
+    a ratio > 1 says the first costs more time than the second."""
+    h = PAPER_TABLE4_HOURS
+    rows = []
+    for first, second in (("SAC nf", "ACED nf N=2"), ("SAC sg", "ACED sg N=2"), ("ACED sg N=32", "ACED sg N=2"),
+                          ("ACED nf N=2", "ACED sg N=2")):
+        rows.append({"ratio": f"time {first} / time {second}", "ours": rates[second] / rates[first],
+                     "paper": h[first] / h[second]})
+    return rows
 
 
 def table(results: dict):
@@ -255,4 +273,6 @@ def table(results: dict):
     t.add_row("cost N=32 --n-q 2 / N=2 (sg)", f"{ratios['n32_nq2_vs_n2']:.2f}x", "", "")
     if "fused_vs_numpy" in ratios:
         t.add_row("default update, fused kernels / NumPy only", f"{ratios['fused_vs_numpy']:.2f}x", "", "")
+    for row in results.get("table4", []):
+        t.add_row(f"Table 4: {row['ratio']}", f"{row['ours']:.2f}x", f"paper {row['paper']:.2f}x", "")
     return t

@@ -41,3 +41,13 @@ def test_the_training_loop_rate_is_after_the_warm_up():
     result = bench.env_steps_per_second("Pendulum-v1", steps=30, warmup=20,
                                         config=TrainConfig(hidden=(8, 8), batch_size=16))
     assert result["steps"] == 30 and result["warmup"] == 20 and result["steps_per_s"] > 0
+
+
+def test_table4_ratios_from_rates_by_hand():
+    rates = {"SAC nf": 50.0, "ACED nf N=2": 100.0, "SAC sg": 80.0, "ACED sg N=2": 100.0, "ACED sg N=32": 25.0}
+    rows = {r["ratio"]: r for r in bench.table4(rates)}
+    assert rows["time SAC nf / time ACED nf N=2"]["ours"] == 2.0  # half the updates/s: twice the time
+    assert rows["time SAC nf / time ACED nf N=2"]["paper"] == 18.75 / 12.27
+    assert rows["time ACED sg N=32 / time ACED sg N=2"]["ours"] == 4.0
+    assert rows["time SAC sg / time ACED sg N=2"]["ours"] == 1.25
+    assert {label for label, _ in bench.VARIANTS} >= set(bench.PAPER_TABLE4_HOURS)

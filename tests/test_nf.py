@@ -28,7 +28,8 @@ def test_radial_log_det_is_the_log_det_of_the_jacobian(n):
     z0, alpha, beta = actors.radial_params(rng.normal(size=n), rng.normal(size=1), rng.normal(size=1))
     for _ in range(5):
         x = rng.normal(size=n)
-        y, log_det, _ = actors.radial_forward(x[None], z0, alpha, beta)
+        y, cache = actors.radial_forward(x[None], z0, alpha, beta)
+        log_det = actors.radial_log_det(cache, alpha, beta)
         jac = np.stack([numerical_grad(lambda v, i=i: actors.radial_forward(v[None], z0, alpha, beta)[0][0, i], x)
                         for i in range(n)])
         assert log_det[0] == pytest.approx(np.log(abs(np.linalg.det(jac))), abs=1e-6)
@@ -43,7 +44,8 @@ def test_radial_blocks_are_invertible_for_any_raw_values():
         radii = np.linspace(0.0, 20.0, 20001)[:, None]
         direction = rng.normal(size=2)
         direction /= np.linalg.norm(direction)
-        y, log_det, _ = actors.radial_forward(radii * direction, z0, alpha, beta)
+        y, cache = actors.radial_forward(radii * direction, z0, alpha, beta)
+        log_det = actors.radial_log_det(cache, alpha, beta)
         assert np.all(np.diff(np.linalg.norm(y, axis=1)) > 0) and np.all(np.isfinite(log_det))
 
 
@@ -87,7 +89,7 @@ def reference_log_density(actor, params, obs, a, log_dets=True):
     for k in reversed(range(actor.blocks)):
         z0, alpha, beta = actors.radial_params(params[f"flow{k}_z0"], params[f"flow{k}_alpha"], params[f"flow{k}_beta"])
         x = radial_inverse(x, z0, alpha, beta)
-        log_q -= actors.radial_forward(x, z0, alpha, beta)[1] if log_dets else 0.0
+        log_q -= actors.radial_log_det(actors.radial_forward(x, z0, alpha, beta)[1], alpha, beta) if log_dets else 0.0
     gauss = -0.5 * ((x - mu) / np.exp(log_std)) ** 2 - log_std - 0.5 * np.log(2 * np.pi)
     return log_q + gauss.sum(axis=-1), x
 
