@@ -145,10 +145,14 @@ def group_runs(runs: list[Run], known: list[Variant] | None = None) -> tuple[dic
     and the settings that every run shares and that are not the defaults (noted once, not in names)."""
     from .config import DEFAULTS
 
+    from .variants import PRESETS
+
     settings = [algorithmic_settings(r.config) for r in runs]
     defaults = algorithmic_settings(DEFAULTS)
-    shared = {k: v for k, v in settings[0].items() if all(s[k] == v for s in settings) and v != defaults[k]} \
-        if runs else {}
+    # a setting that some variant sets names the variant; the others (protocol: --eval-every, ...) may be shared
+    naming = {k for v in list(PRESETS.values()) + list(known or []) for k in v.overrides}
+    shared = {k: v for k, v in settings[0].items()
+              if k not in naming and all(s[k] == v for s in settings) and v != defaults[k]} if runs else {}
     names: dict[tuple, str] = {}
     groups: dict[tuple, list[Run]] = {}
     for run, mine in zip(runs, settings):

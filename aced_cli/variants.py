@@ -35,6 +35,8 @@ PRESETS = {v.name: v for v in (
     Variant("sg-power-0.25", {"policy": "sg"}, "squashed Gaussian, power-0.25 (Table 3)"),
     Variant("sg-log", {"policy": "sg", "phi": "log"}, "squashed Gaussian, log (Table 3)"),
     Variant("sac", {"reg": "entropy", "policy": "sg", "n": 1}, "SAC: entropy, squashed Gaussian, one sample per state"),
+    Variant("nf", {"policy": "nf"}, "ACED-NF: normalizing flow, power-0.25 (Table 4)"),
+    Variant("sac-nf", {"reg": "entropy", "policy": "nf", "n": 1}, "SAC-NF: entropy, normalizing flow (Table 4)"),
 )}
 GROUPS = {"table3": ("dm-log", "sg-log", "dm-power-0.25", "sg-power-0.25", "sac")}
 

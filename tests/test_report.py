@@ -140,3 +140,10 @@ def test_bad_report_input_is_one_sentence(args, message, tmp_path, capsys):
     assert main(["report", *args]) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1
+
+
+def test_a_lone_variant_keeps_its_name(tmp_path):
+    """Settings all runs share are noted once, but never those that name a variant (SAC's reg, policy, n)."""
+    write_run(tmp_path / "s", [(100, 1.0)], env="Hopper-v4", eval_episodes=3, **SAC)
+    report = rp.build(find_runs([tmp_path]), horizon=100)
+    assert [g.label for g in report.groups] == ["sac"] and report.shared == {"eval_episodes": 3}
