@@ -103,7 +103,7 @@ def train(
 def eval_(
     checkpoint: Path = typer.Argument(..., help="a checkpoint.npz or best.npz of a run"),
     episodes: int = typer.Option(10, help="episodes to run"),
-    seed: int = typer.Option(0, help="seed of the env resets (and of the policy noise with --stochastic)"),
+    seed: int = typer.Option(0, min=0, help="seed of the env resets (and of the policy noise with --stochastic)"),
     stochastic: bool = typer.Option(False, "--stochastic", help="sample actions instead of the deterministic mode"),
     env: Optional[str] = typer.Option(None, help="evaluate on another env id (its spaces must match the checkpoint's)"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object instead of a table"),
@@ -193,7 +193,7 @@ def bandit(
     policy: str = typer.Option("gm", help="learned policy: gm (generator), dm (Dirac mixture) or sg (squashed Gaussian)"),
     steps: int = typer.Option(3000, help="Adam steps of the learned policy"),
     smoothing: float = typer.Option(0.3, help="std of the Gaussian smoothing of the reward early in learning, annealed to 0 (0: off)"),
-    seed: int = typer.Option(0, help="seed of the one random generator of the run"),
+    seed: int = typer.Option(0, min=0, help="seed of the one random generator of the run"),
     grid: int = typer.Option(201, help="points of the exact solver's uniform grid on [-1, 1]"),
     plot: Optional[Path] = typer.Option(None, help="also save the panels as a PNG (needs matplotlib: pip install 'aced-cli\\[plot]')"),
     as_json: bool = typer.Option(False, "--json", help="print JSON (one object, a list for several alphas) instead of plots"),

@@ -99,18 +99,23 @@ def save_png(found: list[Curve], path, metric: str = "eval", x: str = "steps", b
     nrow = -(-len(envs) // ncol)
     fig = Figure(figsize=(4.6 * ncol, 3.6 * nrow), layout="constrained")
     axes = fig.subplots(nrow, ncol, squeeze=False).ravel()
+    from matplotlib.ticker import EngFormatter
+
+    band_text = "mean ± std over seeds" if band == "std" else "mean, 95% bootstrap interval"
     for ax, env in zip(axes, envs):
         for c in (c for c in found if c.env == env):
             n = int(c.seeds.max())
             ax.plot(c.x, c.mean, color=colors[c.label], lw=1.5, label=f"{c.label} ({n} seed{'s' * (n > 1)})")
             ax.fill_between(c.x, c.lo, c.hi, color=colors[c.label], alpha=0.2, lw=0)
         ax.set(title=env, xlabel=XAXES[x][1], ylabel=METRICS[metric][1])
+        if x == "steps":
+            ax.xaxis.set_major_formatter(EngFormatter(sep=""))  # 200k, not 200000
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, loc="best")
+        ax.legend(fontsize=8, loc="best", title=band_text, title_fontsize=8)
     for ax in axes[len(envs):]:
         ax.set_visible(False)
-    band_text = "std over seeds" if band == "std" else "95% bootstrap interval of the mean"
-    fig.suptitle((title + ": " if title else "") + f"mean and {band_text}", fontsize=10)
+    if title:
+        fig.suptitle(title, fontsize=10)
     fig.savefig(path, dpi=100)
 
 

@@ -88,6 +88,8 @@ def validate(config: TrainConfig) -> None:
             raise RunError(f"--alpha must be 'auto' or a number >= 0, got '{config.alpha}'") from None
         if not (value >= 0 and math.isfinite(value)):
             raise RunError(f"--alpha must be 'auto' or a number >= 0, got {config.alpha}")
+    if config.seed < 0:
+        raise RunError(f"--seed must be a non-negative integer, got {config.seed}")
     positive = {"steps": config.steps, "batch_size": config.batch_size, "buffer_size": config.buffer_size,
                 "eval_episodes": config.eval_episodes}
     for name, value in positive.items():

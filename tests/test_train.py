@@ -137,6 +137,7 @@ def test_cli_train_then_eval_json(tmp_path, capsys):
     (["train", "--env", "NoSuchEnv-v9"], "NoSuchEnv-v9"),
     (["train", "--env", "CartPole-v1"], "Box"),
     (["train", "--n", "1"], "--n must be at least 2"),
+    (["train", "--seed", "-1"], "--seed must be a non-negative integer, got -1"),
     (["train", "--phi", "power-1.5"], "0 < K < 1"),
     (["train", "--phi", "cosine"], "valid forms"),
     (["train", "--alpha", "-0.5"], "--alpha"),
@@ -145,6 +146,8 @@ def test_cli_train_then_eval_json(tmp_path, capsys):
     (["train", "--reg", "entropy", "--policy", "dm"], "--policy sg"),
     (["train", "--hidden", "256,x"], "--hidden"),
     (["eval", "does-not-exist.npz"], "no such file"),
+    (["eval", "x.npz", "--seed", "-1"], "Invalid value for '--seed'"),
+    (["bandit", "--seed", "-1"], "Invalid value for '--seed'"),
 ])
 def test_bad_input_is_one_sentence_and_exit_2(argv, message, capsys):
     assert main(argv) == 2
