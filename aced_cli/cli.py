@@ -103,7 +103,7 @@ def train(
 def eval_(
     checkpoint: Path = typer.Argument(..., help="a checkpoint.npz or best.npz of a run"),
     episodes: int = typer.Option(10, help="episodes to run"),
-    seed: int = typer.Option(0, min=0, help="seed of the env resets (and of the policy noise with --stochastic)"),
+    seed: int = typer.Option(0, help="seed of the env resets (and of the policy noise with --stochastic)"),
     stochastic: bool = typer.Option(False, "--stochastic", help="sample actions instead of the deterministic mode"),
     env: Optional[str] = typer.Option(None, help="evaluate on another env id (its spaces must match the checkpoint's)"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object instead of a table"),
@@ -123,6 +123,8 @@ def eval_(
 
     if episodes < 1:
         raise UserError(f"--episodes must be at least 1, got {episodes}")
+    if seed < 0:
+        raise UserError(f"--seed must be a non-negative integer, got {seed}")
     if video_episodes < 0 or not fps > 0:
         raise UserError("--video-episodes must be >= 0 and --fps > 0")
     policy = load_policy(checkpoint, deterministic=not stochastic, seed=seed)
@@ -193,7 +195,7 @@ def bandit(
     policy: str = typer.Option("gm", help="learned policy: gm (generator), dm (Dirac mixture) or sg (squashed Gaussian)"),
     steps: int = typer.Option(3000, help="Adam steps of the learned policy"),
     smoothing: float = typer.Option(0.3, help="std of the Gaussian smoothing of the reward early in learning, annealed to 0 (0: off)"),
-    seed: int = typer.Option(0, min=0, help="seed of the one random generator of the run"),
+    seed: int = typer.Option(0, help="seed of the one random generator of the run"),
     grid: int = typer.Option(201, help="points of the exact solver's uniform grid on [-1, 1]"),
     plot: Optional[Path] = typer.Option(None, help="also save the panels as a PNG (needs matplotlib: pip install 'aced-cli\\[plot]')"),
     as_json: bool = typer.Option(False, "--json", help="print JSON (one object, a list for several alphas) instead of plots"),
@@ -201,6 +203,8 @@ def bandit(
     """The continuous-armed bandit of Figure 1: the exact regularized optimum and a learned policy."""
     from . import bandit as bd
 
+    if seed < 0:
+        raise UserError(f"--seed must be a non-negative integer, got {seed}")
     if plot is not None:
         try:
             import matplotlib  # noqa: F401  (checked before the work; bandit.save_plot uses it)

@@ -146,8 +146,8 @@ def test_cli_train_then_eval_json(tmp_path, capsys):
     (["train", "--reg", "entropy", "--policy", "dm"], "--policy sg"),
     (["train", "--hidden", "256,x"], "--hidden"),
     (["eval", "does-not-exist.npz"], "no such file"),
-    (["eval", "x.npz", "--seed", "-1"], "Invalid value for '--seed'"),
-    (["bandit", "--seed", "-1"], "Invalid value for '--seed'"),
+    (["bandit", "--seed", "-1"], "--seed must be a non-negative integer, got -1"),
+    (["eval", "x.npz", "--seed", "-1"], "--seed must be a non-negative integer, got -1"),
 ])
 def test_bad_input_is_one_sentence_and_exit_2(argv, message, capsys):
     assert main(argv) == 2
