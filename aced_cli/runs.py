@@ -7,6 +7,7 @@ evaluation) and, once saved, ``checkpoint.npz`` whose metadata says how far the 
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import math
@@ -105,3 +106,25 @@ def find_runs(paths: list[str | Path]) -> list[Run]:
         for cfg in sorted(p.rglob("config.json")):
             found[cfg.parent] = None
     return [read_run(p) for p in sorted(found)]
+
+
+@contextlib.contextmanager
+def folder_lock(folder: str | Path, busy: str, error=RunFolderError, kind: str = "folder"):
+    """Hold an exclusive lock on FOLDER/.lock for the with-block; ``error(busy)`` if another process
+    holds it. The OS releases it when the holder ends, however it ends (a crash, kill -9)."""
+    import fcntl
+
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise error(f"the {kind} {folder} is a file, not a folder")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        f = open(folder / ".lock", "a")
+    except OSError as exc:
+        raise error(f"cannot write to the {kind} {folder}: {exc.strerror or exc}") from None
+    with f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise error(busy) from None
+        yield

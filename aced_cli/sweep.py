@@ -582,31 +582,12 @@ class _RayBackend:
 
 
 
-class lock:
+def lock(out: Path):
     """Hold OUT/.lock for the sweep's lifetime, so that two sweeps never run into one folder."""
+    from .runs import folder_lock
 
-    def __init__(self, out: Path):
-        self.path = Path(out) / ".lock"
-        self.file = None
-
-    def __enter__(self):
-        import fcntl
-
-        try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            self.file = open(self.path, "a")
-        except OSError as exc:
-            raise SweepError(f"cannot write to the sweep folder {self.path.parent}: {exc.strerror or exc}") from None
-        try:
-            fcntl.flock(self.file, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            self.file.close()
-            raise SweepError(f"another aced sweep is running into {self.path.parent}; wait for it or stop it") from None
-        return self
-
-    def __exit__(self, *exc):
-        self.file.close()  # closing releases the lock
-        return False
+    return folder_lock(out, f"another aced sweep is running into {out}; wait for it or stop it", SweepError,
+                       kind="sweep folder")
 
 
 def summary_table(result: SweepResult, out: Path):

@@ -216,34 +216,13 @@ def prepare_run_dir(run_dir: Path, force: bool = False) -> Path:
     return run_dir
 
 
-class run_folder_lock:
+def run_folder_lock(run_dir: Path):
     """Hold RUN/.lock while a run trains into it: a second ``aced train`` (or a sweep) on the same
     folder is refused instead of interleaving its checkpoints with this one's."""
+    from .runs import folder_lock
 
-    def __init__(self, run_dir: Path):
-        self.run_dir = Path(run_dir)
-        self.file = None
-
-    def __enter__(self):
-        import fcntl
-
-        if self.run_dir.exists() and not self.run_dir.is_dir():
-            raise RunError(f"--out {self.run_dir} is a file, not a folder")
-        try:
-            self.run_dir.mkdir(parents=True, exist_ok=True)
-            self.file = open(self.run_dir / ".lock", "a")
-        except OSError as exc:
-            raise RunError(f"cannot write to the run folder {self.run_dir}: {exc.strerror or exc}") from None
-        try:
-            fcntl.flock(self.file, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            self.file.close()
-            raise RunError(f"another process is training into {self.run_dir}; wait for it or stop it") from None
-        return self
-
-    def __exit__(self, *exc):
-        self.file.close()  # closing releases the lock
-        return False
+    return folder_lock(run_dir, f"another process is training into {run_dir}; wait for it or stop it", RunError,
+                       kind="run folder")
 
 
 def check_memory(rows: int, obs_dim: int, act_dim: int, force: bool) -> None:
