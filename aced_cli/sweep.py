@@ -237,7 +237,11 @@ class Totals:
     rows: list = field(default_factory=list)
 
 
-def totals(specs: list[RunSpec], t0: float, steps_at_start: int) -> Totals:
+RATE_WINDOW_S = 600.0  # the steps/s and ETA of the last ten minutes: a run's fast random warm-up fades out
+
+
+def totals(specs: list[RunSpec], history: list) -> Totals:
+    """The sweep's counts and steps; ``history`` holds (time, steps done) of earlier calls, for the rate."""
     t = Totals()
     for s in specs:
         step = s.config.steps if s.status in ("skipped", "finished") else current_step(s)
@@ -253,8 +257,11 @@ def totals(specs: list[RunSpec], t0: float, steps_at_start: int) -> Totals:
             t.steps_total -= s.config.steps - step
         else:
             t.queued += 1
-    elapsed = time.monotonic() - t0
-    gained = t.steps_done - steps_at_start
+    now = time.monotonic()
+    history.append((now, t.steps_done))
+    while len(history) > 2 and now - history[1][0] > RATE_WINDOW_S:
+        history.pop(0)
+    elapsed, gained = now - history[0][0], t.steps_done - history[0][1]
     if elapsed > 0 and gained > 0:
         t.rate = gained / elapsed
         t.eta_s = (t.steps_total - t.steps_done) / t.rate
@@ -403,8 +410,8 @@ def run(specs: list[RunSpec], *, jobs: int, threads: int, ray_address: str | Non
     result = SweepResult(specs)
     received = []
     previous = _catch_signals(received)
-    t0 = time.monotonic()
-    steps_at_start = sum(current_step(s) if s.status != "skipped" else s.config.steps for s in specs)
+    history: list = []
+    totals(specs, history)  # the steps done before this sweep started
     try:
         for s in todo:
             backend.submit(s, command(s, threads))
@@ -420,7 +427,7 @@ def run(specs: list[RunSpec], *, jobs: int, threads: int, ray_address: str | Non
             if received and not backend.stopping:
                 display.event("stopping: every running run saves its checkpoint; run the same command to resume")
                 backend.stop()
-            display.update(totals(specs, t0, steps_at_start))
+            display.update(totals(specs, history))
     finally:
         display.close()
         backend.close()

@@ -201,3 +201,19 @@ def test_seeds_and_the_order_of_the_grid(tmp_path):
                                            "Pendulum-v1/dm-power-0.25/s0", "Pendulum-v1/sac/s0"]
     assert specs[0].path == tmp_path / "Hopper-v4" / "dm-power-0.25" / "s0"
     assert sw.command(specs[1], threads=1)[3:7] == ["train", "--env", "Hopper-v4", "--policy"]
+
+
+def test_the_rate_and_eta_come_from_the_steps_runs_report(tmp_path, monkeypatch):
+    specs = sw.plan(tmp_path, ["Pendulum-v1"], parse_variants(["sac"]), [0, 1], {"steps": 1000,
+                                                                                 "learning_starts": 100})
+    specs[0].status, specs[1].status = "running", "queued"
+    clock = iter([0.0, 100.0])
+    monkeypatch.setattr(sw.time, "monotonic", lambda: next(clock))
+    history = []
+    steps = iter([200, 700])
+    monkeypatch.setattr(sw, "current_step", lambda s: next(steps) if s is specs[0] else 0)
+    assert sw.totals(specs, history).rate == 0.0
+    t = sw.totals(specs, history)
+    # 500 steps in 100 s; 2,000 - 700 steps to go
+    assert (t.rate, t.eta_s, t.running, t.queued) == (5.0, 260.0, 1, 1)
+    assert "700/2,000 steps  5 steps/s  ETA 4m20s" in sw.status_line(t)
