@@ -17,6 +17,13 @@ Image = pytest.importorskip("PIL.Image")
 
 
 @pytest.fixture(scope="module")
+def gl():
+    """A headless OpenGL backend for MuJoCo (.ci/run installs Mesa's when none renders)."""
+    if not any(vd.backend_works(b) for b in vd.BACKENDS):
+        pytest.skip(vd.INSTALL_GL)
+
+
+@pytest.fixture(scope="module")
 def hopper(tmp_path_factory):
     """A (barely trained) Hopper checkpoint: its episodes end within a few dozen steps."""
     out = tmp_path_factory.mktemp("hopper") / "run"
@@ -35,7 +42,7 @@ def _expected_frames(lengths, every):
     return sum(1 + L // every + (L % every != 0) for L in lengths)
 
 
-def test_an_mp4_of_two_episodes_reads_back(hopper, tmp_path, capsys):
+def test_an_mp4_of_two_episodes_reads_back(gl, hopper, tmp_path, capsys):
     path = tmp_path / "hop.mp4"
     got = _eval_json(capsys, hopper, "--video", path, "--video-episodes", "2", "--video-size", "160x120")
     v = got["video"]
@@ -52,7 +59,7 @@ def test_an_mp4_of_two_episodes_reads_back(hopper, tmp_path, capsys):
     assert got["returns"] == plain["returns"]
 
 
-def test_a_gif_reads_back(hopper, tmp_path, capsys):
+def test_a_gif_reads_back(gl, hopper, tmp_path, capsys):
     path = tmp_path / "hop.gif"
     got = _eval_json(capsys, hopper, "--video", path, "--episodes", "1", "--fps", "125")
     assert got["video"]["every"] == 1
