@@ -398,6 +398,7 @@ def run(specs: list[RunSpec], *, jobs: int, threads: int, ray_address: str | Non
         elif s.state == "conflict":
             s.status = "failed"
     todo = [s for s in specs if s.status == "queued"]
+    backend = _RayBackend(ray_address, jobs, threads) if ray_address else _LocalBackend(jobs)  # may refuse
     display = Display(console, quiet)
     resumed = sum(s.state == "partial" for s in todo)
     display.event(f"aced sweep: {len(specs)} runs, {len(specs) - len(todo)} done or blocked, "
@@ -406,7 +407,6 @@ def run(specs: list[RunSpec], *, jobs: int, threads: int, ray_address: str | Non
     for s in specs:
         if s.state == "conflict":
             display.event(f"failed   {s.name}: {s.message}")
-    backend = _RayBackend(ray_address, jobs, threads) if ray_address else _LocalBackend(jobs)
     result = SweepResult(specs)
     received = []
     previous = _catch_signals(received)
