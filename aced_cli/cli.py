@@ -295,7 +295,7 @@ def sweep(
         jobs = max(1, cores // threads)
     env_ids = [e.strip() for e in envs.split(",") if e.strip()]
     if out is None:
-        out = Path("sweeps") / sw.safe_name("+".join(v.name for v in chosen) + "_" + "+".join(env_ids))
+        out = Path("sweeps") / sw.safe_name("+".join(v.split("=")[0] for v in variants) + "_" + "+".join(env_ids))
     specs = sw.plan(out, env_ids, chosen, sw.parse_seeds(seeds), common)
     if dry_run:
         for s in specs:
