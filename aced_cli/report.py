@@ -220,6 +220,7 @@ GROUP_HEADER = ["env", "variant", "seeds", "best", "final", "AUC", "evaluated to
 def table3_rows(report: Report) -> list[list[str]]:
     """Variants x envs: our ratio [95% interval] and the paper's; an average column and row."""
     envs = report.envs
+    marks = {(g.label, g.env): g.marks for g in report.groups}
     rows = []
     per_env: dict[str, list[float]] = {e: [] for e in envs}
     for lab in report.labels:
@@ -231,7 +232,9 @@ def table3_rows(report: Report) -> list[list[str]]:
             if r is not None:
                 mine.append(r[0])
                 per_env[e].append(r[0])
-            cells.append(f"{_ratio_text(r)} / {_paper(lab, e)}")
+            # a ratio of cells that are short or unfinished carries their marks
+            mark = "".join(sorted(set(marks.get((lab, e), "") + marks.get((report.baseline, e), "")), key="†*∅".index))
+            cells.append(f"{_ratio_text(r)}{mark if r is not None else ''} / {_paper(lab, e)}")
         avg = f"{np.mean(mine):.0f}%" if mine else "-"
         cells.append(f"{avg} / {_paper(lab, 'average')}")
         rows.append(cells)

@@ -119,7 +119,7 @@ def test_markdown_csv_and_json_carry_the_same_figures(table, capsys, monkeypatch
 
     assert main(["report", str(table), "--horizon", "300", "--markdown"]) == 0
     md = capsys.readouterr().out
-    assert "| dm-power-0.25 | 62% / 116.7% | 100% [" in md
+    assert "| dm-power-0.25 | 62%†* / 116.7% | 100% [" in md  # the short, unfinished cells mark their ratio
     assert "| 81% / 110.6% |" in md  # the average of 62.5% and 100%
 
     monkeypatch.setenv("COLUMNS", "300")  # a wide terminal: no wrapped cells
