@@ -126,7 +126,7 @@ def load_agent_checkpoint(path: str | Path, weights_only: bool = False):
 
     import dataclasses
 
-    from .trainer import RunError, validate
+    from .config import ConfigError, validate
 
     arrays, meta = load_npz(path)
     known = {f.name for f in dataclasses.fields(TrainConfig)}
@@ -136,7 +136,7 @@ def load_agent_checkpoint(path: str | Path, weights_only: bool = False):
                               "it was written by a newer aced-cli")
     try:
         validate(TrainConfig.from_dict(meta["config"]))
-    except RunError as exc:
+    except ConfigError as exc:
         raise CheckpointError(f"{path} holds a run this version of aced cannot build: {exc}") from None
     except (KeyError, TypeError, ValueError) as exc:
         raise CheckpointError(f"{path} has unreadable settings: {exc}") from None

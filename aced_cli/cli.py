@@ -481,6 +481,7 @@ def bench(
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``aced`` command: user errors become one sentence and exit code 2."""
     from .checkpoint import CheckpointError
+    from .config import ConfigError
     from .envs import EnvError
     from .runs import RunFolderError
     from .sweep import SweepError
@@ -492,7 +493,8 @@ def main(argv: list[str] | None = None) -> int:
         app(args=argv, prog_name="aced")
     except SystemExit as exc:
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
-    except (UserError, RunError, EnvError, CheckpointError, SweepError, VariantError, RunFolderError) as exc:
+    except (UserError, ConfigError, RunError, EnvError, CheckpointError, SweepError, VariantError,
+            RunFolderError) as exc:
         print(f"aced: error: {exc}", file=sys.stderr)
         return 2
     except TrainingInterrupted as exc:

@@ -8,6 +8,10 @@ from dataclasses import dataclass, field
 REGULARIZERS = ("ged", "internal", "gmd", "entropy", "none")
 
 
+class ConfigError(ValueError):
+    """Settings that cannot make a run, with one sentence saying why."""
+
+
 def _f(default, help: str):
     return field(default=default, metadata={"help": help})
 
@@ -79,3 +83,63 @@ def help_of(name: str) -> str:
 
 
 DEFAULTS = TrainConfig()
+
+
+def validate(config: TrainConfig) -> None:
+    """Refuse settings that cannot make a run, with one sentence each."""
+    from . import ged
+    from .actors import DENSITY_POLICIES, POLICIES
+
+    if config.policy not in POLICIES:
+        raise ConfigError(f"unknown policy '{config.policy}': choose one of {', '.join(POLICIES)}")
+    if config.reg not in REGULARIZERS:
+        raise ConfigError(f"unknown regularizer '{config.reg}': choose one of {', '.join(REGULARIZERS)}")
+    if config.reg == "entropy" and config.policy not in DENSITY_POLICIES:
+        raise ConfigError(f"the entropy regularizer (SAC) needs a density: use it with --policy "
+                       f"{' or '.join(DENSITY_POLICIES)}")
+    if config.atoms < 1:
+        raise ConfigError(f"--atoms must be at least 1, got {config.atoms}")
+    if config.noise_dim < 0:
+        raise ConfigError(f"--noise-dim must be >= 0 (0: the action dimension), got {config.noise_dim}")
+    if config.joint_samples < 1:
+        raise ConfigError(f"--joint-samples must be at least 1, got {config.joint_samples}")
+    if config.joint and config.reg not in ("ged", "internal", "gmd"):
+        raise ConfigError(f"--joint is a form of the ged, internal and gmd regularizers, not of '{config.reg}'")
+    if config.reg in ("ged", "internal"):
+        try:
+            ged.get_phi(config.phi)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+    if config.n < 2 and config.reg in ("ged", "internal", "gmd"):
+        raise ConfigError(f"--n must be at least 2 (the regularizer needs a pair of samples per state), got {config.n}")
+    if config.n < 1:
+        raise ConfigError(f"--n must be at least 1, got {config.n}")
+    if not 0 <= config.n_q <= config.n:
+        raise ConfigError(f"--n-q must be between 1 and --n ({config.n}), or 0 for all N; got {config.n_q}")
+    if config.alpha != "auto":
+        try:
+            value = float(config.alpha)
+        except ValueError:
+            raise ConfigError(f"--alpha must be 'auto' or a number >= 0, got '{config.alpha}'") from None
+        if not (value >= 0 and math.isfinite(value)):
+            raise ConfigError(f"--alpha must be 'auto' or a number >= 0, got {config.alpha}")
+    if config.seed < 0:
+        raise ConfigError(f"--seed must be a non-negative integer, got {config.seed}")
+    positive = {"steps": config.steps, "batch_size": config.batch_size, "buffer_size": config.buffer_size,
+                "eval_episodes": config.eval_episodes}
+    for name, value in positive.items():
+        if value < 1:
+            raise ConfigError(f"--{name.replace('_', '-')} must be at least 1, got {value}")
+    if not config.hidden or any(h < 1 for h in config.hidden):
+        raise ConfigError(f"--hidden must list positive layer widths, got {config.hidden}")
+    if config.learning_starts < 0 or config.learning_starts > config.steps:
+        raise ConfigError(f"--learning-starts ({config.learning_starts}) must be between 0 and --steps ({config.steps})")
+    if config.eval_every < 0:
+        raise ConfigError(f"--eval-every must be >= 0 (0 turns evaluation off), got {config.eval_every}")
+    for name in ("lr", "target_std"):
+        if not getattr(config, name) > 0:
+            raise ConfigError(f"--{name.replace('_', '-')} must be > 0, got {getattr(config, name)}")
+    if not 0 <= config.gamma < 1:
+        raise ConfigError(f"--gamma must be in [0, 1), got {config.gamma}")
+    if not 0 < config.tau <= 1:
+        raise ConfigError(f"--tau must be in (0, 1], got {config.tau}")

@@ -78,7 +78,7 @@ def parse_seeds(text: str) -> list[int]:
 
 def plan(out: Path, envs: list[str], variants: list[Variant], seeds: list[int], common: dict) -> list[RunSpec]:
     """Every run of the grid with its settings, checked before anything starts."""
-    from .trainer import RunError, validate
+    from .config import ConfigError, validate
 
     if not envs:
         raise SweepError("--envs is empty")
@@ -96,7 +96,7 @@ def plan(out: Path, envs: list[str], variants: list[Variant], seeds: list[int], 
                 config = v.config(**common, env=env, seed=seed)
                 try:
                     validate(config)
-                except RunError as exc:
+                except ConfigError as exc:
                     raise SweepError(f"variant '{v.name}': {exc}") from None
                 specs.append(RunSpec(env, v.name, seed, config, out / safe_name(env) / v.name / f"s{seed}"))
     return specs

@@ -15,7 +15,7 @@ import numpy as np
 from . import checkpoint, kernels
 from .agent import Agent
 from .buffer import ReplayBuffer
-from .config import TrainConfig
+from .config import TrainConfig, validate
 from .envs import ActionScaler, make_env, space_signature
 from .runtime import flush_denormals, keep_freed_memory, set_blas_threads
 
@@ -47,67 +47,6 @@ def default_run_dir(config: TrainConfig) -> Path:
     phi = config.phi if config.reg in ("ged", "internal") else "-"
     stamp = time.strftime("%Y%m%d-%H%M%S")
     return Path("runs") / f"{env}-{config.policy}-{config.reg}-{phi}-s{config.seed}-{stamp}"
-
-
-def validate(config: TrainConfig) -> None:
-    """Refuse settings that cannot make a run, with one sentence each."""
-    from . import ged
-    from .actors import DENSITY_POLICIES, POLICIES
-    from .config import REGULARIZERS
-
-    if config.policy not in POLICIES:
-        raise RunError(f"unknown policy '{config.policy}': choose one of {', '.join(POLICIES)}")
-    if config.reg not in REGULARIZERS:
-        raise RunError(f"unknown regularizer '{config.reg}': choose one of {', '.join(REGULARIZERS)}")
-    if config.reg == "entropy" and config.policy not in DENSITY_POLICIES:
-        raise RunError(f"the entropy regularizer (SAC) needs a density: use it with --policy "
-                       f"{' or '.join(DENSITY_POLICIES)}")
-    if config.atoms < 1:
-        raise RunError(f"--atoms must be at least 1, got {config.atoms}")
-    if config.noise_dim < 0:
-        raise RunError(f"--noise-dim must be >= 0 (0: the action dimension), got {config.noise_dim}")
-    if config.joint_samples < 1:
-        raise RunError(f"--joint-samples must be at least 1, got {config.joint_samples}")
-    if config.joint and config.reg not in ("ged", "internal", "gmd"):
-        raise RunError(f"--joint is a form of the ged, internal and gmd regularizers, not of '{config.reg}'")
-    if config.reg in ("ged", "internal"):
-        try:
-            ged.get_phi(config.phi)
-        except ValueError as exc:
-            raise RunError(str(exc)) from None
-    if config.n < 2 and config.reg in ("ged", "internal", "gmd"):
-        raise RunError(f"--n must be at least 2 (the regularizer needs a pair of samples per state), got {config.n}")
-    if config.n < 1:
-        raise RunError(f"--n must be at least 1, got {config.n}")
-    if not 0 <= config.n_q <= config.n:
-        raise RunError(f"--n-q must be between 1 and --n ({config.n}), or 0 for all N; got {config.n_q}")
-    if config.alpha != "auto":
-        try:
-            value = float(config.alpha)
-        except ValueError:
-            raise RunError(f"--alpha must be 'auto' or a number >= 0, got '{config.alpha}'") from None
-        if not (value >= 0 and math.isfinite(value)):
-            raise RunError(f"--alpha must be 'auto' or a number >= 0, got {config.alpha}")
-    if config.seed < 0:
-        raise RunError(f"--seed must be a non-negative integer, got {config.seed}")
-    positive = {"steps": config.steps, "batch_size": config.batch_size, "buffer_size": config.buffer_size,
-                "eval_episodes": config.eval_episodes}
-    for name, value in positive.items():
-        if value < 1:
-            raise RunError(f"--{name.replace('_', '-')} must be at least 1, got {value}")
-    if not config.hidden or any(h < 1 for h in config.hidden):
-        raise RunError(f"--hidden must list positive layer widths, got {config.hidden}")
-    if config.learning_starts < 0 or config.learning_starts > config.steps:
-        raise RunError(f"--learning-starts ({config.learning_starts}) must be between 0 and --steps ({config.steps})")
-    if config.eval_every < 0:
-        raise RunError(f"--eval-every must be >= 0 (0 turns evaluation off), got {config.eval_every}")
-    for name in ("lr", "target_std"):
-        if not getattr(config, name) > 0:
-            raise RunError(f"--{name.replace('_', '-')} must be > 0, got {getattr(config, name)}")
-    if not 0 <= config.gamma < 1:
-        raise RunError(f"--gamma must be in [0, 1), got {config.gamma}")
-    if not 0 < config.tau <= 1:
-        raise RunError(f"--tau must be in (0, 1], got {config.tau}")
 
 
 # ---------------------------------------------------------------------------
