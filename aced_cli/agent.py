@@ -127,11 +127,13 @@ class Agent:
 
         # 5. actor: one step on the paper's eq. (9), with the step-1 samples and caches
         #    (the actor has not moved since), through the updated critics
-        actor_loss, actor_grads = self.actor_loss_and_grads(batch.obs, a_pi, pi_cache, f_s, df_da, df_dlogp, alpha)
+        diagnostics: dict = {}
+        actor_loss, actor_grads = self.actor_loss_and_grads(batch.obs, a_pi, pi_cache, f_s, df_da, df_dlogp, alpha,
+                                                            diagnostics)
         self.actor_opt.step(self.actor_params, actor_grads)
 
         return {"q_loss": q_loss, "actor_loss": actor_loss, "alpha": alpha, "alpha_loss": alpha_loss,
-                "regularizer": float(np.mean(f_s)), "q_mean": float(q.mean())}
+                "regularizer": float(np.mean(f_s)), "q_mean": float(q.mean()), **diagnostics}
 
     def critic_target(self, batch: Batch, alpha: float, rng: np.random.Generator,
                       next_sample: tuple | None = None) -> np.ndarray:
@@ -158,13 +160,17 @@ class Agent:
         _, grads = nn.backward(self.qf_params, q_cache, (td / td.shape[1])[..., None], input_grad=False)
         return loss, grads, q
 
-    def actor_loss_and_grads(self, obs, a_pi, pi_cache, f_s, df_da, df_dlogp, alpha) -> tuple[float, dict]:
+    def actor_loss_and_grads(self, obs, a_pi, pi_cache, f_s, df_da, df_dlogp, alpha,
+                             diagnostics: dict | None = None) -> tuple[float, dict]:
         """J_pi = -mean_b [mean_i min(Q1, Q2)(s, a^i) + alpha F^(s)] and its gradient w.r.t. the actor.
 
         The Q mean runs over the first n_q samples (all N by default), F^ over all N.
         The gradient reaches the actions through the input gradient of the critic that
         attains the minimum (the other one's output gradient is zero, so it is skipped)
         and through the regularizer, then the actor's parameters by reparameterization.
+        A ``diagnostics`` dict receives ``action_grad_ratio``: over the critic-scored samples,
+        the median of |regularizer part| / |critic part| of J_pi's gradient w.r.t. each action
+        (which of the two decides where a sample moves; SAC's entropy acts through log pi instead).
         """
         n_samples, batch, act_dim = a_pi.shape
         n_q = self.config.q_samples
@@ -174,7 +180,12 @@ class Agent:
         d_actions = np.zeros(a_pi.shape, dtype=self.dtype)
         d_actions[:n_q] = d_rows[:, self.obs_dim:].reshape(n_q, batch, act_dim)
         if df_da is not None and alpha:
-            d_actions -= (alpha / batch) * df_da
+            d_reg = (alpha / batch) * df_da
+            if diagnostics is not None:
+                critic_norm = np.linalg.norm(d_actions[:n_q], axis=-1)
+                reg_norm = np.linalg.norm(d_reg[:n_q], axis=-1)
+                diagnostics["action_grad_ratio"] = float(np.median(reg_norm / np.maximum(critic_norm, 1e-30)))
+            d_actions -= d_reg
         if df_dlogp is not None:
             grads = self.actor.backward(self.actor_params, pi_cache, d_actions, -(alpha / batch) * df_dlogp)
         else:

@@ -20,6 +20,7 @@ METRICS = {
     "train": ("train_return", "training episode return"),
     "alpha": ("alpha", "alpha"),
     "regularizer": ("regularizer", "regularizer F (SAC: entropy)"),
+    "grad-ratio": ("action_grad_ratio", "median |alpha dF/da| / |dQ/da|"),
 }
 XAXES = {"steps": ("step", "environment steps"), "time": ("time", "wall time (h)")}
 

@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import assert_grads_close, fd_param_grads
+from conftest import assert_grads_close, fd_param_grads, numerical_grad
 from aced_cli import actors, ged, nn
 from aced_cli.agent import Agent
 from aced_cli.buffer import Batch
@@ -470,3 +470,21 @@ def test_atoms_and_noise_dim_reach_the_actor():
     assert dm.actor.atoms == 4 and dm.actor_params["W2"].shape == (5, ACT_DIM * 4)
     gm = make_agent(0, policy="gm", noise_dim=7)
     assert gm.actor.z_dim == 7 and gm.actor_params["W0"].shape == (OBS_DIM + 7, 6)
+
+
+def test_action_grad_ratio_is_the_regularizers_pull_over_the_critics_by_finite_differences():
+    agent = make_agent(3, n=2)
+    obs = np.random.default_rng(8).normal(size=(3, OBS_DIM))
+    a_pi, cache = agent.actor.sample(agent.actor_params, obs, 2, np.random.default_rng(4))
+    f, dfa, dfl = agent.regularizer(a_pi, cache)
+    diagnostics = {}
+    agent.actor_loss_and_grads(obs, a_pi, cache, f, dfa, dfl, ALPHA, diagnostics)
+    # the two parts of d J_pi / d a^i_b, each from its own reference by central differences
+    dq = numerical_grad(lambda a: q_min_ref(agent.qf_params, obs, a).mean(axis=0).sum(), a_pi) / 3
+    df = numerical_grad(lambda a: ged_power_brute(a).sum(), a_pi) * ALPHA / 3
+    expected = np.median(np.linalg.norm(df, axis=-1) / np.linalg.norm(dq, axis=-1))
+    assert diagnostics["action_grad_ratio"] == pytest.approx(expected, rel=1e-5)
+    # an update reports it; SAC's entropy does not act on the actions, so there it is absent
+    batch = make_batch(1, batch=6, dtype=np.float32)
+    assert agent.update(batch, np.random.default_rng(0))["action_grad_ratio"] > 0
+    assert "action_grad_ratio" not in make_agent(0, policy="sg", reg="entropy").update(batch, np.random.default_rng(0))

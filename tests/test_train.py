@@ -177,3 +177,23 @@ def test_usage_errors_exit_2_without_a_traceback(argv, capsys):
     captured = capsys.readouterr()
     assert "Traceback" not in captured.err + captured.out
     assert "Error" in captured.err + captured.out
+
+
+def test_progress_rows_carry_the_action_grad_ratio_and_older_files_resume(tmp_path):
+    run = tmp_path / "run"
+    tiny = ["--env", "Pendulum-v1", "--learning-starts", "200", "--eval-every", "200", "--eval-episodes", "1",
+            "--hidden", "16,16", "--batch-size", "32", "--quiet"]
+    assert main(["train", *tiny, "--steps", "400", "--out", str(run)]) == 0
+    rows = list(csv.DictReader(open(run / "progress.csv")))
+    assert rows[0]["action_grad_ratio"] == "" and float(rows[1]["action_grad_ratio"]) > 0  # no update before 200
+    # a progress.csv written before the column existed: the resumed run keeps its rows and adds the column
+    old_fields = [f for f in PROGRESS_FIELDS if f != "action_grad_ratio"]
+    with open(run / "progress.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=old_fields, extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
+    assert main(["train", "--resume", str(run), "--steps", "600", "--quiet"]) == 0
+    again = list(csv.DictReader(open(run / "progress.csv")))
+    assert [r["step"] for r in again] == ["200", "400", "600"]
+    assert again[1]["action_grad_ratio"] == "" and float(again[2]["action_grad_ratio"]) > 0
+    assert again[1]["eval_return_mean"] == rows[1]["eval_return_mean"]
