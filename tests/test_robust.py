@@ -1,5 +1,6 @@
 """Robust runs: exact resume, refusing bad checkpoints, interrupts, the divergence guard, memory."""
 
+import csv
 import json
 import os
 import signal
@@ -48,10 +49,11 @@ def test_half_run_resumed_equals_full_run_bit_for_bit(policy, tmp_path):
     # the replay buffers and the evaluations agree too
     assert_bit_identical(load_npz(tmp_path / "full" / "buffer.npz", kind="aced-buffer")[0],
                          load_npz(tmp_path / "half" / "buffer.npz", kind="aced-buffer")[0])
-    full_rows = (tmp_path / "full" / "progress.csv").read_text().splitlines()
-    half_rows = (tmp_path / "half" / "progress.csv").read_text().splitlines()
-    drop_timing = lambda rows: [r.split(",")[:1] + r.split(",")[2:-1] for r in rows]  # noqa: E731
-    assert drop_timing(full_rows) == drop_timing(half_rows)
+    def without_timing(run):
+        rows = list(csv.DictReader(open(tmp_path / run / "progress.csv")))
+        return [{k: v for k, v in r.items() if k not in ("time", "steps_per_s")} for r in rows]
+
+    assert without_timing("full") == without_timing("half")
     meta = load_npz(tmp_path / "half" / "checkpoint.npz")[1]
     assert meta["step"] == 1200 and meta["trainer"]["episodes"] == 6
 
