@@ -119,14 +119,12 @@ def checkpoint_meta(config, spaces: dict, step: int, **extra) -> dict:
 
 def load_agent_checkpoint(path: str | Path, weights_only: bool = False):
     """(agent, meta) rebuilt from a checkpoint, every array shape checked against its config."""
+    import dataclasses
+
     import numpy as np
 
     from .agent import Agent
-    from .config import TrainConfig
-
-    import dataclasses
-
-    from .config import ConfigError, validate
+    from .config import ConfigError, TrainConfig, validate
 
     arrays, meta = load_npz(path)
     known = {f.name for f in dataclasses.fields(TrainConfig)}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass, field
 
 REGULARIZERS = ("ged", "internal", "gmd", "entropy", "none")
@@ -96,7 +97,7 @@ def validate(config: TrainConfig) -> None:
         raise ConfigError(f"unknown regularizer '{config.reg}': choose one of {', '.join(REGULARIZERS)}")
     if config.reg == "entropy" and config.policy not in DENSITY_POLICIES:
         raise ConfigError(f"the entropy regularizer (SAC) needs a density: use it with --policy "
-                       f"{' or '.join(DENSITY_POLICIES)}")
+                          f"{' or '.join(DENSITY_POLICIES)}")
     if config.atoms < 1:
         raise ConfigError(f"--atoms must be at least 1, got {config.atoms}")
     if config.noise_dim < 0:

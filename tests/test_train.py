@@ -141,6 +141,7 @@ def test_cli_train_then_eval_json(tmp_path, capsys):
     (["train", "--phi", "power-1.5"], "0 < K < 1"),
     (["train", "--phi", "cosine"], "valid forms"),
     (["train", "--alpha", "-0.5"], "--alpha"),
+    (["train", "--alpha", "inf"], "--alpha must be 'auto' or a number >= 0, got inf"),
     (["train", "--batch-size", "0"], "--batch-size"),
     (["train", "--steps", "100", "--learning-starts", "200"], "--learning-starts"),
     (["train", "--reg", "entropy", "--policy", "dm"], "--policy sg"),
@@ -197,3 +198,11 @@ def test_progress_rows_carry_the_action_grad_ratio_and_older_files_resume(tmp_pa
     assert [r["step"] for r in again] == ["200", "400", "600"]
     assert again[1]["action_grad_ratio"] == "" and float(again[2]["action_grad_ratio"]) > 0
     assert again[1]["eval_return_mean"] == rows[1]["eval_return_mean"]
+
+
+def test_valid_settings_pass_the_check():
+    from aced_cli.config import TrainConfig, validate
+
+    for settings in (dict(alpha="0.3"), dict(alpha="0"), dict(policy="nf", reg="entropy", n=1), dict(joint=True),
+                     dict(policy="gm", noise_dim=4), dict(atoms=1)):
+        validate(TrainConfig(**settings))  # raises ConfigError on a refusal
