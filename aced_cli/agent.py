@@ -45,8 +45,8 @@ class Agent:
         if cfg.reg == "entropy":
             return -float(self.act_dim)
         phi = self.phi or "power-0.5"  # gmd has no phi: its target ignores it
-        if cfg.joint and cfg.reg == "ged":
-            return ged.joint_target_value(phi, self.act_dim, cfg.target_std)
+        if cfg.joint:
+            return ged.joint_target_value(phi, self.act_dim, cfg.target_std, reg=cfg.reg)
         return ged.target_value(phi, self.act_dim, cfg.target_std, reg=cfg.reg)
 
     @property

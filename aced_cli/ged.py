@@ -559,14 +559,16 @@ def target_value(phi: str | Phi, n: int, std: float = 0.09, reg: str = "ged") ->
 
 
 @lru_cache(maxsize=None)
-def joint_target_value(phi: str | Phi, n: int, std: float = 0.09) -> float:
-    """T of the joint form: -d_phi^2 between the law of tanh(std Z), Z ~ N(0, I_n), and u.
-
-    E phi(||a - a'||^2 + eps) - 2 E phi(||a - y||^2) + C_joint, a, a' iid, y ~ u: a fixed-seed
-    Monte Carlo over 2^20 draws (deterministic); for n = 1 it equals ``target_value``.
+def joint_target_value(phi: str | Phi, n: int, std: float = 0.09, reg: str = "ged") -> float:
+    """T of the joint forms, for the law of tanh(std Z), Z ~ N(0, I_n): ``ged`` -d_phi^2(q, u) =
+    E phi(||a - a'||^2 + eps) - 2 E phi(||a - y||^2) + C_joint (y ~ u); ``internal`` its first term;
+    ``gmd`` E ||a - a'|| (phi unused). A fixed-seed Monte Carlo over 2^20 draws (deterministic);
+    for n = 1 each equals ``target_value``.
     """
     if not std > 0:
         raise ValueError(f"the target std must be > 0, got {std}")
+    if reg not in ("ged", "internal", "gmd"):
+        raise ValueError(f"joint_target_value knows the regularizers ged, internal and gmd, not '{reg}'")
     phi = get_phi(phi)
     rng = np.random.default_rng(20201206)
     pair = cross = 0.0
@@ -575,8 +577,12 @@ def joint_target_value(phi: str | Phi, n: int, std: float = 0.09) -> float:
         a = np.tanh(std * rng.standard_normal((size, n)))
         b = np.tanh(std * rng.standard_normal((size, n)))
         y = rng.uniform(-1.0, 1.0, (size, n))
-        pair += float(phi(np.einsum("kd,kd->k", a - b, a - b) + EPS).sum())
-        cross += float(phi(np.einsum("kd,kd->k", a - y, a - y)).sum())
+        z = np.einsum("kd,kd->k", a - b, a - b)
+        pair += float((np.sqrt(z) if reg == "gmd" else phi(z + EPS)).sum())
+        if reg == "ged":
+            cross += float(phi(np.einsum("kd,kd->k", a - y, a - y)).sum())
+    if reg != "ged":
+        return pair / (chunks * size)
     return (pair - 2.0 * cross) / (chunks * size) + joint_pair_constant(phi, n)
 
 

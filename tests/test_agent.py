@@ -461,8 +461,11 @@ def test_joint_makes_the_agent_use_the_joint_regularizer_and_its_target():
 
 
 def test_the_joint_target_is_the_per_dimension_one_in_one_dimension():
-    for phi in ("power-0.25", "log", "power-0.5"):
-        assert ged.joint_target_value(phi, 1) == pytest.approx(ged.target_value(phi, 1), abs=2e-3)
+    for reg in ("ged", "internal", "gmd"):
+        for phi in ("power-0.25", "log", "power-0.5"):
+            assert ged.joint_target_value(phi, 1, reg=reg) == pytest.approx(ged.target_value(phi, 1, reg=reg),
+                                                                            abs=2e-3)
+    assert make_agent(0, reg="gmd", joint=True).target == ged.joint_target_value("power-0.5", ACT_DIM, reg="gmd")
 
 
 def test_atoms_and_noise_dim_reach_the_actor():
