@@ -178,14 +178,19 @@ class SquashedGaussianActor(_OneForwardPerState):
         log_std = np.clip(raw_log_std, LOG_STD_MIN, LOG_STD_MAX)
         return mu, log_std, raw_log_std
 
-    def _draw(self, params, out, net_cache, n_samples, rng):
+    def _gaussian(self, out, net_cache, n_samples, rng):
+        """mu + std * eps (N, B, n) and the cache of the Gaussian part."""
         mu, log_std, raw_log_std = self._heads(out)
         std = np.exp(log_std)
         eps = standard_normal(rng, (n_samples,) + mu.shape, self.dtype)
         pre = mu + std * eps
-        a = _squash(pre)
-        return a, {"net": net_cache, "eps": eps, "pre": pre, "a": a, "log_std": log_std,
-                   "std": std, "in_range": (raw_log_std >= LOG_STD_MIN) & (raw_log_std <= LOG_STD_MAX)}
+        return pre, {"net": net_cache, "eps": eps, "pre": pre, "log_std": log_std,
+                     "std": std, "in_range": (raw_log_std >= LOG_STD_MIN) & (raw_log_std <= LOG_STD_MAX)}
+
+    def _draw(self, params, out, net_cache, n_samples, rng):
+        pre, cache = self._gaussian(out, net_cache, n_samples, rng)
+        cache["a"] = a = _squash(pre)
+        return a, cache
 
     @staticmethod
     def log_prob(cache) -> np.ndarray:
@@ -312,11 +317,10 @@ class NormalizingFlowActor(SquashedGaussianActor):
         return x, caches
 
     def _draw(self, params, out, net_cache, n_samples, rng):
-        a, cache = super()._draw(params, out, net_cache, n_samples, rng)
-        x, flow_cache = self._flow(params, cache["pre"])
-        a = _squash(x)
-        cache.update(pre_flow=cache["pre"], pre=x, a=a, flow=flow_cache)
-        return a, cache
+        pre_flow, cache = self._gaussian(out, net_cache, n_samples, rng)
+        x, flow_cache = self._flow(params, pre_flow)
+        cache.update(pre_flow=pre_flow, pre=x, a=_squash(x), flow=flow_cache)
+        return cache["a"], cache
 
     @staticmethod
     def log_prob(cache) -> np.ndarray:

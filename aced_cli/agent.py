@@ -100,8 +100,9 @@ class Agent:
 
     # -- the update -----------------------------------------------------------
 
-    def update(self, batch: Batch, rng: np.random.Generator) -> dict[str, float]:
-        """One update of the critics, the actor and alpha from a minibatch; returns its metrics."""
+    def update(self, batch: Batch, rng: np.random.Generator, diagnostics: bool = False) -> dict[str, float]:
+        """One update of the critics, the actor and alpha from a minibatch; returns its metrics
+        (with ``diagnostics``, also ``action_grad_ratio``: see ``actor_loss_and_grads``)."""
         alpha = self.alpha  # this step's alpha, taken before its own update (as in SB3's SAC)
 
         # 1. N reparameterized actions per state at s, and the regularizer F^(s) with its gradient;
@@ -127,13 +128,13 @@ class Agent:
 
         # 5. actor: one step on the paper's eq. (9), with the step-1 samples and caches
         #    (the actor has not moved since), through the updated critics
-        diagnostics: dict = {}
+        extra: dict = {}
         actor_loss, actor_grads = self.actor_loss_and_grads(batch.obs, a_pi, pi_cache, f_s, df_da, df_dlogp, alpha,
-                                                            diagnostics)
+                                                            extra if diagnostics else None)
         self.actor_opt.step(self.actor_params, actor_grads)
 
         return {"q_loss": q_loss, "actor_loss": actor_loss, "alpha": alpha, "alpha_loss": alpha_loss,
-                "regularizer": float(np.mean(f_s)), "q_mean": float(q.mean()), **diagnostics}
+                "regularizer": float(np.mean(f_s)), "q_mean": float(q.mean()), **extra}
 
     def critic_target(self, batch: Batch, alpha: float, rng: np.random.Generator,
                       next_sample: tuple | None = None) -> np.ndarray:

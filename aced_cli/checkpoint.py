@@ -133,13 +133,13 @@ def load_agent_checkpoint(path: str | Path, weights_only: bool = False):
         raise CheckpointError(f"{path} has settings this version of aced does not know ({', '.join(unknown)}); "
                               "it was written by a newer aced-cli")
     try:
-        validate(TrainConfig.from_dict(meta["config"]))
+        config = TrainConfig.from_dict(meta["config"])
+        validate(config)
     except ConfigError as exc:
         raise CheckpointError(f"{path} holds a run this version of aced cannot build: {exc}") from None
     except (KeyError, TypeError, ValueError) as exc:
         raise CheckpointError(f"{path} has unreadable settings: {exc}") from None
     try:
-        config = TrainConfig.from_dict(meta["config"])
         spaces = meta["spaces"]
         agent = Agent(config, spaces["obs_dim"], spaces["act_dim"], np.random.default_rng(0))
         agent.load_state_dict(arrays, weights_only=weights_only)

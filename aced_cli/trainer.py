@@ -137,19 +137,11 @@ def settings_table(config: TrainConfig, extra: dict | None = None):
 
 
 def prepare_run_dir(run_dir: Path, force: bool = False) -> Path:
-    """Make the run folder writable and empty of an earlier run (refused unless ``force``)."""
-    if run_dir.exists() and not run_dir.is_dir():
-        raise RunError(f"--out {run_dir} is a file, not a folder")
+    """Empty the run folder of an earlier run (refused unless ``force``). Called under
+    ``run_folder_lock``, which has already made the folder and written to it."""
     if (run_dir / "config.json").exists() and not force:
         raise RunError(f"--out {run_dir} already holds a run; resume it with --resume {run_dir}, "
                        "choose another folder, or pass --force to overwrite it")
-    try:
-        run_dir.mkdir(parents=True, exist_ok=True)
-        probe = run_dir / ".write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise RunError(f"cannot write to the run folder {run_dir}: {exc.strerror or exc}") from None
     for stale in ("checkpoint.npz", "best.npz", "buffer.npz", "progress.csv"):
         (run_dir / stale).unlink(missing_ok=True)
     return run_dir
@@ -417,7 +409,10 @@ class Trainer:
                     if step == cfg.learning_starts + 1 or (step == start_step + 1 and step > cfg.learning_starts):
                         t_learning, learning_start_step = time.perf_counter(), step - 1
                     if step > cfg.learning_starts:
-                        self.metrics = agent.update(self.buffer.sample(cfg.batch_size, self.rng), self.rng)
+                        # the diagnostics only where a progress row will record them
+                        at_eval = bool(cfg.eval_every) and step % cfg.eval_every == 0
+                        self.metrics = agent.update(self.buffer.sample(cfg.batch_size, self.rng), self.rng,
+                                                    diagnostics=at_eval)
                         for name in ("q_loss", "actor_loss", "alpha"):
                             if not math.isfinite(self.metrics[name]):
                                 raise TrainingDiverged(f"training diverged at step {step}: "

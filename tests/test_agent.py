@@ -489,5 +489,7 @@ def test_action_grad_ratio_is_the_regularizers_pull_over_the_critics_by_finite_d
     assert diagnostics["action_grad_ratio"] == pytest.approx(expected, rel=1e-5)
     # an update reports it; SAC's entropy does not act on the actions, so there it is absent
     batch = make_batch(1, batch=6, dtype=np.float32)
-    assert agent.update(batch, np.random.default_rng(0))["action_grad_ratio"] > 0
-    assert "action_grad_ratio" not in make_agent(0, policy="sg", reg="entropy").update(batch, np.random.default_rng(0))
+    assert agent.update(batch, np.random.default_rng(0), diagnostics=True)["action_grad_ratio"] > 0
+    assert "action_grad_ratio" not in agent.update(batch, np.random.default_rng(0))  # only when asked
+    sac = make_agent(0, policy="sg", reg="entropy")
+    assert "action_grad_ratio" not in sac.update(batch, np.random.default_rng(0), diagnostics=True)
