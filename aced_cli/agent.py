@@ -7,6 +7,8 @@ is one gradient step of everything, in the paper's order.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from . import ged, nn
@@ -171,7 +173,9 @@ class Agent:
         and through the regularizer, then the actor's parameters by reparameterization.
         A ``diagnostics`` dict receives ``action_grad_ratio``: over the critic-scored samples,
         the median of |regularizer part| / |critic part| of J_pi's gradient w.r.t. each action
-        (which of the two decides where a sample moves; SAC's entropy acts through log pi instead).
+        (which of the two decides where a sample moves; SAC's entropy acts through log pi instead);
+        and ``param_grad_ratio``: |regularizer part| / |critic part| of J_pi's gradient w.r.t. the
+        actor's parameters (all of them as one vector), which SAC's entropy has too.
         """
         n_samples, batch, act_dim = a_pi.shape
         n_q = self.config.q_samples
@@ -180,6 +184,7 @@ class Agent:
         d_rows = nn.backward_input_selected(self.qf_params, q_cache, argmin, d_qmin)
         d_actions = np.zeros(a_pi.shape, dtype=self.dtype)
         d_actions[:n_q] = d_rows[:, self.obs_dim:].reshape(n_q, batch, act_dim)
+        critic_part = d_actions.copy() if diagnostics is not None else None
         if df_da is not None and alpha:
             d_reg = (alpha / batch) * df_da
             if diagnostics is not None:
@@ -187,12 +192,20 @@ class Agent:
                 reg_norm = np.linalg.norm(d_reg[:n_q], axis=-1)
                 diagnostics["action_grad_ratio"] = float(np.median(reg_norm / np.maximum(critic_norm, 1e-30)))
             d_actions -= d_reg
-        if df_dlogp is not None:
-            grads = self.actor.backward(self.actor_params, pi_cache, d_actions, -(alpha / batch) * df_dlogp)
-        else:
-            grads = self.actor.backward(self.actor_params, pi_cache, d_actions)
+        d_logp = None if df_dlogp is None else -(alpha / batch) * df_dlogp
+        grads = self._actor_backward(pi_cache, d_actions, d_logp)
+        if diagnostics is not None:
+            # the backward is linear in its output gradients: each part on its own
+            critic_grads = self._actor_backward(pi_cache, critic_part, None)
+            reg_grads = self._actor_backward(pi_cache, d_actions - critic_part, d_logp)
+            diagnostics["param_grad_ratio"] = _norm(reg_grads) / max(_norm(critic_grads), 1e-30)
         loss = -float(np.mean(q_pi.mean(axis=0) + alpha * f_s))
         return loss, grads
+
+    def _actor_backward(self, pi_cache, d_actions, d_logp):
+        if d_logp is None:
+            return self.actor.backward(self.actor_params, pi_cache, d_actions)
+        return self.actor.backward(self.actor_params, pi_cache, d_actions, d_logp)
 
     # -- acting ---------------------------------------------------------------
 
@@ -260,3 +273,8 @@ def _check_like(prefix: str, params: dict, loaded: dict) -> None:
     for k, arr in loaded.items():
         if arr.shape != params[k].shape:
             raise ValueError(f"'{prefix}/{k}' has shape {arr.shape}, expected {params[k].shape}")
+
+
+def _norm(grads: dict[str, np.ndarray]) -> float:
+    """The Euclidean norm of a gradient dict taken as one vector."""
+    return math.sqrt(sum(float(np.sum(np.square(g, dtype=np.float64))) for g in grads.values()))

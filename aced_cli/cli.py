@@ -360,7 +360,7 @@ def plot(
     dirs: list[Path] = typer.Argument(..., help="run folders, sweep folders, or folders holding them"),
     out: Optional[Path] = typer.Option(None, help="write a PNG (needs matplotlib); without it, plot in the terminal"),
     metric: str = typer.Option("eval", help="eval (evaluation return), train (training episode return), "
-                               "alpha, or regularizer"),
+                               "alpha, regularizer, grad-ratio or param-grad-ratio"),
     x: str = typer.Option("steps", "--x", help="x axis: steps (environment steps) or time (wall time)"),
     ci: bool = typer.Option(False, "--ci", help="band: 95% bootstrap interval of the mean instead of the std over seeds"),
     title: str = typer.Option("", help="title of the figure"),

@@ -21,6 +21,7 @@ METRICS = {
     "alpha": ("alpha", "alpha"),
     "regularizer": ("regularizer", "regularizer F (SAC: entropy)"),
     "grad-ratio": ("action_grad_ratio", "median |alpha dF/da| / |dQ/da|"),
+    "param-grad-ratio": ("param_grad_ratio", "|regularizer part| / |critic part| of the actor's gradient"),
 }
 XAXES = {"steps": ("step", "environment steps"), "time": ("time", "wall time (h)")}
 

@@ -20,7 +20,8 @@ from .envs import ActionScaler, make_env, space_signature
 from .runtime import flush_denormals, keep_freed_memory, set_blas_threads
 
 PROGRESS_FIELDS = ("step", "time", "eval_return_mean", "eval_return_std", "train_return", "alpha",
-                   "regularizer", "q_loss", "actor_loss", "steps_per_s", "action_grad_ratio")
+                   "regularizer", "q_loss", "actor_loss", "steps_per_s", "action_grad_ratio",
+                   "param_grad_ratio")
 
 
 class RunError(ValueError):
@@ -472,7 +473,8 @@ class Trainer:
                "eval_return_mean": self.last_eval, "eval_return_std": float(returns.std()),
                "train_return": self.last_train_return, "alpha": self.agent.alpha if m else None,
                "regularizer": m.get("regularizer"), "q_loss": m.get("q_loss"), "actor_loss": m.get("actor_loss"),
-               "steps_per_s": round(rate, 1), "action_grad_ratio": m.get("action_grad_ratio")}
+               "steps_per_s": round(rate, 1), "action_grad_ratio": m.get("action_grad_ratio"),
+               "param_grad_ratio": m.get("param_grad_ratio")}
         self.evaluations.append(row)
         if self.best_eval is None or self.last_eval > self.best_eval:
             self.best_eval = self.last_eval

@@ -493,3 +493,26 @@ def test_action_grad_ratio_is_the_regularizers_pull_over_the_critics_by_finite_d
     assert "action_grad_ratio" not in agent.update(batch, np.random.default_rng(0))  # only when asked
     sac = make_agent(0, policy="sg", reg="entropy")
     assert "action_grad_ratio" not in sac.update(batch, np.random.default_rng(0), diagnostics=True)
+
+
+@pytest.mark.parametrize("policy,reg", [("dm", "ged"), ("sg", "entropy"), ("nf", "ged")])
+def test_param_grad_ratio_splits_the_actor_gradient_into_its_critic_and_regularizer_parts(policy, reg):
+    agent = make_agent(2, policy=policy, reg=reg, n=3)
+    obs = np.random.default_rng(6).normal(size=(2, OBS_DIM))
+
+    def sample():
+        return agent.actor.sample(agent.actor_params, obs, 3, np.random.default_rng(11))[0]
+
+    a_pi, cache = agent.actor.sample(agent.actor_params, obs, 3, np.random.default_rng(11))
+    f, dfa, dfl = agent.regularizer(a_pi, cache)
+    diagnostics = {}
+    _, grads = agent.actor_loss_and_grads(obs, a_pi, cache, f, dfa, dfl, ALPHA, diagnostics)
+    # each part of J_pi's gradient w.r.t. the actor's parameters, by central differences of its reference
+    critic = fd_param_grads(lambda: -q_min_ref(agent.qf_params, obs, sample()).mean(), agent.actor_params)
+    reg_part = fd_param_grads(lambda: -ALPHA * regularizer_ref(agent, obs, sample()).mean(), agent.actor_params)
+    norm = lambda g: math.sqrt(sum(float((v ** 2).sum()) for v in g.values()))  # noqa: E731
+    assert diagnostics["param_grad_ratio"] == pytest.approx(norm(reg_part) / norm(critic), rel=1e-5)
+    # asking for the split leaves the gradient itself as it was
+    _, plain = agent.actor_loss_and_grads(obs, a_pi, cache, f, dfa, dfl, ALPHA)
+    for k in grads:
+        np.testing.assert_array_equal(grads[k], plain[k])

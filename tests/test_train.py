@@ -187,8 +187,9 @@ def test_progress_rows_carry_the_action_grad_ratio_and_older_files_resume(tmp_pa
     assert main(["train", *tiny, "--steps", "400", "--out", str(run)]) == 0
     rows = list(csv.DictReader(open(run / "progress.csv")))
     assert rows[0]["action_grad_ratio"] == "" and float(rows[1]["action_grad_ratio"]) > 0  # no update before 200
-    # a progress.csv written before the column existed: the resumed run keeps its rows and adds the column
-    old_fields = [f for f in PROGRESS_FIELDS if f != "action_grad_ratio"]
+    assert rows[0]["param_grad_ratio"] == "" and float(rows[1]["param_grad_ratio"]) > 0
+    # a progress.csv written before the columns existed: the resumed run keeps its rows and adds them
+    old_fields = [f for f in PROGRESS_FIELDS if not f.endswith("grad_ratio")]
     with open(run / "progress.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=old_fields, extrasaction="ignore")
         w.writeheader()
@@ -197,6 +198,7 @@ def test_progress_rows_carry_the_action_grad_ratio_and_older_files_resume(tmp_pa
     again = list(csv.DictReader(open(run / "progress.csv")))
     assert [r["step"] for r in again] == ["200", "400", "600"]
     assert again[1]["action_grad_ratio"] == "" and float(again[2]["action_grad_ratio"]) > 0
+    assert again[1]["param_grad_ratio"] == "" and float(again[2]["param_grad_ratio"]) > 0
     assert again[1]["eval_return_mean"] == rows[1]["eval_return_mean"]
 
 
