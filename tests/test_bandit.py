@@ -1,5 +1,6 @@
-"""Tests of aced_cli.bandit: the rewards, the exact regularized optimum, the learned policy,
-the text and PNG plots and the ``aced bandit`` command.
+"""Tests of the bandit (aced_cli.bandit gathers the names of bandit_rewards, bandit_regularizer,
+bandit_exact, bandit_learned, bandit_config, bandit_run and bandit_plots): the rewards, the exact
+regularized optimum, the learned policy, the text and PNG plots and the ``aced bandit`` command.
 
 References are independent of the code under test: phi, the uniform terms and the pair
 constants written out here from DESIGN Sec. 1; the simplex projection by bisection; the
@@ -23,7 +24,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from conftest import ref_m, ref_phi
-from aced_cli import bandit, ged
+from aced_cli import bandit, bandit_config, ged
 from aced_cli.cli import bandit as bandit_command
 from aced_cli.cli import main
 
@@ -451,11 +452,21 @@ def test_cli_plot_writes_a_png(capsys, tmp_path):
 
 
 def test_cli_defaults_are_the_configs():
-    defaults = {name: p.default.default for name, p in inspect.signature(bandit_command).parameters.items()}
+    options = inspect.signature(bandit_command).parameters
+    defaults = {name: p.default.default for name, p in options.items()}
     config = bandit.BanditConfig()
     assert bandit.parse_alphas(defaults["alpha"]) == config.alphas
+    assert options["alpha"].default.help == bandit_config.help_of("alphas")
     for name in ("reward", "phi", "reg", "policy", "steps", "seed", "grid", "smoothing"):
         assert defaults[name] == getattr(config, name), name
+        assert options[name].default.help == bandit_config.help_of(name), name
+
+
+def test_the_cli_reads_the_bandit_defaults_without_loading_the_solver_or_the_learner():
+    code = ("import sys; import aced_cli.cli\n"
+            "print(sorted(m for m in sys.modules if m.startswith(('aced_cli.bandit', 'aced_cli.actors'))))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "['aced_cli.bandit_config']"
 
 
 def test_figure1_example_writes_its_png(tmp_path):
