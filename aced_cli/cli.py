@@ -77,7 +77,9 @@ def train(
 ):
     """Train ACED on a Gymnasium environment (the paper's settings unless a flag says otherwise)."""
     from .config import TrainConfig
+    from .runtime import process_settings
     from .trainer import resume as resume_run
+    from .trainer import resume_threads
     from .trainer import train as run_training
 
     if resume is not None:
@@ -88,7 +90,10 @@ def train(
             flags = ", ".join("--" + g.replace("_", "-") for g in given)
             raise UserError(f"--resume continues a run with its own settings; only --steps, --threads and "
                             f"--quiet may go with it, not {flags}")
-        resume_run(resume, steps=steps if _on_command_line(ctx, "steps") else None, quiet=quiet, threads=threads or None)
+        # the process settings (BLAS threads, allocator, flush-to-zero) are the command's, not the library's
+        with process_settings(resume_threads(resume, threads)):
+            resume_run(resume, steps=steps if _on_command_line(ctx, "steps") else None, quiet=quiet,
+                       threads=threads or None)
         return
     config = TrainConfig(env=env, policy=policy, reg=reg, phi=phi, joint=joint, joint_samples=joint_samples,
                          atoms=atoms, noise_dim=noise_dim, n=n, n_q=n_q, alpha=alpha.strip().lower(),
@@ -96,7 +101,8 @@ def train(
                          batch_size=batch_size, hidden=_parse_hidden(hidden), lr=lr, buffer_size=buffer_size,
                          gamma=gamma, tau=tau, eval_every=eval_every, eval_episodes=eval_episodes,
                          checkpoint_every=checkpoint_every, threads=threads)
-    run_training(config, out=out, force=force, quiet=quiet)
+    with process_settings(config.threads):
+        run_training(config, out=out, force=force, quiet=quiet)
 
 
 @app.command("eval")
@@ -186,17 +192,27 @@ def eval_(
               f"{recorded['fps']:.3g} fps, every {every} step{'s' * (every > 1)}, MuJoCo GL: {backend})")
 
 
+def _bandit_opt(name: str):
+    """An option of ``aced bandit`` whose default and help are those of BanditConfig's field ``name``."""
+    from . import bandit_config  # the settings alone: the solver and the learner load when the command runs
+
+    default = bandit_config.default_of(name)
+    if name == "alphas":  # one comma list on the command line
+        default = bandit_config.format_alphas(default)
+    return typer.Option(default, help=bandit_config.help_of(name))
+
+
 @app.command()
 def bandit(
-    alpha: str = typer.Option("0.5", help="regularization weight alpha >= 0; a comma list (0.1,0.5,2) gives one panel per alpha"),
-    reward: str = typer.Option("multimodal", help="reward on [-1, 1]: unimodal, or multimodal (optima at +-0.7, a lesser one at 0)"),
-    phi: str = typer.Option("power-0.25", help="GED kernel phi: power-K (0<K<1), log, log1p-K, frac-K, exp-K (K>0)"),
-    reg: str = typer.Option("ged", help="regularizer: ged, gmd (Gini mean difference) or internal (pair term only)"),
-    policy: str = typer.Option("gm", help="learned policy: gm (generator), dm (Dirac mixture) or sg (squashed Gaussian)"),
-    steps: int = typer.Option(3000, help="Adam steps of the learned policy"),
-    smoothing: float = typer.Option(0.3, help="std of the Gaussian smoothing of the reward early in learning, annealed to 0 (0: off)"),
-    seed: int = typer.Option(0, help="seed of the one random generator of the run"),
-    grid: int = typer.Option(201, help="points of the exact solver's uniform grid on [-1, 1]"),
+    alpha: str = _bandit_opt("alphas"),
+    reward: str = _bandit_opt("reward"),
+    phi: str = _bandit_opt("phi"),
+    reg: str = _bandit_opt("reg"),
+    policy: str = _bandit_opt("policy"),
+    steps: int = _bandit_opt("steps"),
+    smoothing: float = _bandit_opt("smoothing"),
+    seed: int = _bandit_opt("seed"),
+    grid: int = _bandit_opt("grid"),
     plot: Optional[Path] = typer.Option(None, help="also save the panels as a PNG (needs matplotlib: pip install 'aced-cli\\[plot]')"),
     as_json: bool = typer.Option(False, "--json", help="print JSON (one object, a list for several alphas) instead of plots"),
 ):

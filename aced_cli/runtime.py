@@ -1,8 +1,11 @@
-"""Process-level speed settings: BLAS threads and the C allocator.
+"""Process-level speed settings: BLAS threads, the C allocator and flush-to-zero.
 
-Environment variables only work before NumPy is imported; these call the libraries'
-own setters through ctypes (as threadpoolctl does for BLAS), without extra dependencies.
-The floating-point mode is set through the C library's fenv functions the same way.
+The entry points that train (``aced train``, ``aced bench``) apply the process-wide ones (threads,
+allocator) with ``process_settings``; the library never changes them. Flush-to-zero is a mode of
+the calling thread, which the training loop sets around itself (``Trainer.run``), since it decides
+the numbers a run computes. Environment variables only work before NumPy is imported; these
+call the libraries' own setters through ctypes (as threadpoolctl does for BLAS), without extra
+dependencies. The floating-point mode is set through the C library's fenv functions the same way.
 """
 
 from __future__ import annotations
@@ -61,8 +64,8 @@ def keep_freed_memory(limit_bytes: int = 1 << 30) -> bool:
 
     Every update allocates and frees arrays of 0.1-2 MB (activations, gradients). By
     default glibc serves such blocks with mmap or returns them to the OS when freed,
-    so each update page-faults its working set in again: about a third of a critic
-    forward pass. With both thresholds raised, the freed blocks are reused at once.
+    so each update page-faults its working set in again; with both thresholds raised,
+    the freed blocks are reused at once (docs/performance.md has the measurement).
     Returns False where the C library is not glibc.
     """
     try:
@@ -87,10 +90,9 @@ def flush_denormals():
     """Within the block, the calling thread computes with subnormal floats flushed to zero.
 
     Adam's first moment of a weight whose gradient stays zero (a dead ReLU unit) decays
-    by 0.9 per step and spends about 150 steps in float32's subnormal range (below
-    1.2e-38) on its way to zero; the second moment does the same later. Subnormal
-    arithmetic is microcoded on x86, about 100 times slower: after 3,000 Hopper updates
-    about one first moment in ten was subnormal and Adam took 4x as long. Flushing
+    by 0.9 per step and spends many steps in float32's subnormal range (below 1.2e-38)
+    on its way to zero; the second moment does the same later. Subnormal arithmetic is
+    microcoded on x86, far slower than the normal kind (docs/performance.md). Flushing
     them to zero changes nothing the training can see; PyTorch's ``set_flush_denormal``
     and XLA on CPU do the same. Yields whether the mode could be set (Linux on x86-64 or
     AArch64); the previous mode is restored on exit.
@@ -119,3 +121,19 @@ def flush_denormals():
         yield ok
     finally:
         libc.fesetenv(saved)
+
+
+@contextlib.contextmanager
+def process_settings(threads: int = 0):
+    """The speed settings of a command that trains, applied at its entry point, not by the library.
+
+    ``threads`` BLAS threads (0: the library's default) and glibc keeping freed blocks for reuse
+    (``keep_freed_memory``) stay set for the rest of the process; subnormal floats are flushed to
+    zero in the calling thread within the block only (``flush_denormals``: the bench's updates run
+    outside a training loop), so a caller such as a test session gets its own mode back.
+    """
+    if threads:
+        set_blas_threads(threads)
+    keep_freed_memory()
+    with flush_denormals():
+        yield

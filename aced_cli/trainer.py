@@ -1,11 +1,12 @@
-"""The training loop: env steps, warm-up, updates, evaluation, progress and the run folder."""
+"""The training loop: env steps, warm-up, updates, evaluation, checkpoints; ``train`` and ``resume``.
+
+The run folder (config.json, progress.csv, the lock) is ``rundir``'s; what a run prints is ``display``'s.
+"""
 
 from __future__ import annotations
 
-import csv
-import json
+import contextlib
 import math
-import re
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -16,16 +17,15 @@ from . import checkpoint, kernels
 from .agent import Agent
 from .buffer import ReplayBuffer
 from .config import TrainConfig, validate
+from .display import Reporter, fmt_target, settings_table, summary_table
 from .envs import ActionScaler, make_env, space_signature
-from .runtime import flush_denormals, keep_freed_memory, set_blas_threads
+from .runtime import flush_denormals
+from .rundir import (PROGRESS_FIELDS, ProgressLog, RunError, check_memory, default_run_dir, prepare_run_dir,
+                     read_progress, run_folder_lock, write_config)
 
-PROGRESS_FIELDS = ("step", "time", "eval_return_mean", "eval_return_std", "train_return", "alpha",
-                   "regularizer", "q_loss", "actor_loss", "steps_per_s", "action_grad_ratio",
-                   "param_grad_ratio")
-
-
-class RunError(ValueError):
-    """A run that cannot start, with one sentence saying why."""
+# PROGRESS_FIELDS and RunError live in rundir; other modules import them from here too
+__all__ = ["PROGRESS_FIELDS", "RunError", "TrainResult", "Trainer", "TrainingDiverged", "TrainingInterrupted",
+           "evaluate", "resume", "resume_threads", "train"]
 
 
 @dataclass
@@ -41,17 +41,6 @@ class TrainResult:
     learning_steps_per_s: float | None = None  # the rate after the warm-up, updates included
     agent: Agent | None = field(default=None, repr=False)  # the trained agent, to keep using from Python
     buffer: ReplayBuffer | None = field(default=None, repr=False)
-
-
-def default_run_dir(config: TrainConfig) -> Path:
-    env = re.sub(r"[^A-Za-z0-9_.-]+", "_", config.env)
-    phi = config.phi if config.reg in ("ged", "internal") else "-"
-    stamp = time.strftime("%Y%m%d-%H%M%S")
-    return Path("runs") / f"{env}-{config.policy}-{config.reg}-{phi}-s{config.seed}-{stamp}"
-
-
-# ---------------------------------------------------------------------------
-# Evaluation
 
 
 def evaluate(act, env, scaler: ActionScaler, episodes: int, seed: int | None = None) -> np.ndarray:
@@ -71,110 +60,7 @@ def evaluate(act, env, scaler: ActionScaler, episodes: int, seed: int | None = N
 
 
 # ---------------------------------------------------------------------------
-# Progress on the terminal
-
-
-class Reporter:
-    """A rich progress bar on a terminal; plain periodic lines otherwise (logs, CI, pipes)."""
-
-    def __init__(self, console, total: int, quiet: bool = False, plain_every_s: float = 10.0):
-        self.console, self.total, self.quiet = console, total, quiet
-        self.live = console.is_terminal and not quiet
-        self.plain_every_s = plain_every_s
-        self.last_plain = time.perf_counter()
-        self.progress = None
-        if self.live:
-            from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-
-            self.progress = Progress(
-                TextColumn("[bold]{task.completed:>8,}/{task.total:,}"), BarColumn(),
-                TextColumn("{task.fields[rate]:>6.0f} steps/s"), TimeRemainingColumn(),
-                TextColumn("ep {task.fields[ep]}  eval {task.fields[ev]}  alpha {task.fields[alpha]}  F {task.fields[f]}"),
-                console=console, transient=False)
-            self.task = self.progress.add_task("train", total=total, rate=0.0, ep="-", ev="-", alpha="-", f="-")
-            self.progress.start()
-
-    def update(self, step: int, rate: float, train_return, eval_return, alpha, reg) -> None:
-        if self.quiet:
-            return
-        fmt = lambda v, spec: "-" if v is None else format(v, spec)  # noqa: E731
-        fields = dict(rate=rate, ep=fmt(train_return, ".1f"), ev=fmt(eval_return, ".1f"),
-                      alpha=fmt(alpha, ".3g"), f=fmt(reg, ".3g"))
-        if self.live:
-            self.progress.update(self.task, completed=step, **fields)
-        elif time.perf_counter() - self.last_plain >= self.plain_every_s or step == self.total:
-            self.last_plain = time.perf_counter()
-            self.console.print(f"step {step:>8}/{self.total}  {rate:6.0f} steps/s  episode return {fields['ep']}  "
-                               f"eval {fields['ev']}  alpha {fields['alpha']}  F {fields['f']}", highlight=False, soft_wrap=True)
-
-    def line(self, text: str) -> None:
-        if not self.quiet:
-            (self.progress.console if self.live else self.console).print(text, highlight=False, soft_wrap=True)
-
-    def close(self) -> None:
-        if self.live:
-            self.progress.stop()
-
-
-def settings_table(config: TrainConfig, extra: dict | None = None):
-    from rich.table import Table
-
-    from .config import help_of
-
-    table = Table(title="aced train: settings", show_header=True, header_style="bold")
-    table.add_column("setting")
-    table.add_column("value")
-    table.add_column("meaning", style="dim")
-    for name, value in config.to_dict().items():
-        shown = ",".join(map(str, value)) if isinstance(value, list) else str(value)
-        table.add_row(name.replace("_", "-"), shown, help_of(name))
-    for name, value in (extra or {}).items():
-        table.add_row(name, str(value), "")
-    return table
-
-
-# ---------------------------------------------------------------------------
-# The run folder
-
-
-def prepare_run_dir(run_dir: Path, force: bool = False) -> Path:
-    """Empty the run folder of an earlier run (refused unless ``force``). Called under
-    ``run_folder_lock``, which has already made the folder and written to it."""
-    if (run_dir / "config.json").exists() and not force:
-        raise RunError(f"--out {run_dir} already holds a run; resume it with --resume {run_dir}, "
-                       "choose another folder, or pass --force to overwrite it")
-    for stale in ("checkpoint.npz", "best.npz", "buffer.npz", "progress.csv"):
-        (run_dir / stale).unlink(missing_ok=True)
-    return run_dir
-
-
-def run_folder_lock(run_dir: Path):
-    """Hold RUN/.lock while a run trains into it: a second ``aced train`` (or a sweep) on the same
-    folder is refused instead of interleaving its checkpoints with this one's."""
-    from .runs import folder_lock
-
-    return folder_lock(run_dir, f"another process is training into {run_dir}; wait for it or stop it", RunError,
-                       kind="run folder")
-
-
-def check_memory(rows: int, obs_dim: int, act_dim: int, force: bool) -> None:
-    """Refuse a replay buffer that would fill more than half of the available memory."""
-    need = ReplayBuffer.nbytes_for(rows, obs_dim, act_dim)
-    available = available_memory()
-    if available is not None and need > available / 2 and not force:
-        raise RunError(f"the replay buffer needs {need / 2**30:.2f} GiB ({rows:,} float32 transitions), more than "
-                       f"half of the {available / 2**30:.2f} GiB available; lower --buffer-size or pass --force")
-
-
-def available_memory() -> int | None:
-    """MemAvailable of /proc/meminfo in bytes (None where there is no such file)."""
-    try:
-        for line in open("/proc/meminfo"):
-            if line.startswith("MemAvailable:"):
-                return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    return None
+# How a run stops early: a signal, or the divergence guard
 
 
 class TrainingInterrupted(Exception):
@@ -189,12 +75,22 @@ class TrainingDiverged(Exception):
     """A non-finite loss, parameter or action; the last good checkpoint is kept."""
 
 
-def _finite_or_name(agent: Agent) -> str | None:
-    """The name of the first parameter array holding a non-finite value, or None."""
+def check_action(action: np.ndarray, step: int) -> None:
+    if not np.all(np.isfinite(action)):
+        raise TrainingDiverged(f"training diverged at step {step}: the policy's action is not finite")
+
+
+def check_losses(metrics: dict, step: int) -> None:
+    for name in ("q_loss", "actor_loss", "alpha"):
+        if not math.isfinite(metrics[name]):
+            raise TrainingDiverged(f"training diverged at step {step}: "
+                                   f"the {name.replace('_', ' ')} is {metrics[name]}")
+
+
+def check_parameters(agent: Agent, step: int) -> None:
     for name, arr in agent.parameters().items():  # live arrays: no copy just to look
         if not np.all(np.isfinite(arr)):
-            return name
-    return None
+            raise TrainingDiverged(f"training diverged by step {step}: '{name}' holds a non-finite value")
 
 
 class _Signals:
@@ -224,6 +120,33 @@ class _Signals:
         return False
 
 
+class _Clock:
+    """Wall time of this session of a run: from its first step, and from its first update."""
+
+    def __init__(self, start_step: int):
+        self.start_step = start_step
+        self.t_start = time.perf_counter()
+        self.t_learning = self.learning_start_step = None
+
+    def start_learning(self, step: int) -> None:
+        """Called before every update: the first call starts the learning clock."""
+        if self.t_learning is None:
+            self.t_learning, self.learning_start_step = time.perf_counter(), step - 1
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.t_start
+
+    def steps_per_s(self, step: int) -> float:
+        """Steps/s of this session so far."""
+        return (step - self.start_step) / max(self.elapsed(), 1e-9)
+
+    def learning_steps_per_s(self, step: int) -> float | None:
+        """Steps/s since the first update of this session, updates included (None: no update yet)."""
+        if self.t_learning is None:
+            return None
+        return (step - self.learning_start_step) / max(time.perf_counter() - self.t_learning, 1e-9)
+
+
 # ---------------------------------------------------------------------------
 # The loop
 
@@ -242,9 +165,6 @@ class Trainer:
     def __init__(self, config: TrainConfig, run_dir: Path, console, quiet: bool = False, force: bool = False):
         validate(config)
         self.config, self.run_dir, self.console, self.quiet = config, Path(run_dir), console, quiet
-        if config.threads:
-            set_blas_threads(config.threads)
-        keep_freed_memory()  # reuse the update's freed arrays instead of page-faulting them in again
         self.env = make_env(config.env)
         self.eval_env = make_env(config.env) if config.eval_every else None
         self.spaces = space_signature(self.env)
@@ -268,6 +188,7 @@ class Trainer:
         self.evaluations: list[dict] = []
         self.metrics: dict[str, float] = {}
         self.elapsed_before = 0.0  # seconds spent in earlier sessions of a resumed run
+        self.clock: _Clock | None = None  # this session's, from the start of run()
         self.saved_step = None  # the step of the last checkpoint.npz written
         self.resumed_mid_episode = False  # set by resume(): the episode in flight was lost
         # the first reset of each env is seeded from the run's Generator; later ones continue the env's own RNG
@@ -275,12 +196,147 @@ class Trainer:
         if self.eval_env is not None:
             self.eval_env.reset(seed=int(self.rng.integers(2**31)))
 
-    # -- the run folder -------------------------------------------------------
+    def run(self, callback=None) -> TrainResult:
+        """Train up to ``config.steps``; ``callback(row)`` after each evaluation, returning False, stops there."""
+        cfg = self.config
+        resumed = self.step > 0
+        if not self.quiet:
+            self.console.print(settings_table(cfg, self._run_facts(resumed)))
+        if not resumed:
+            self.write_config()
+        self.clock = _Clock(self.step)
+        # progress.csv: the header and the rows the checkpoint knows of (on a resume, an eval logged
+        # after the checkpoint is dropped: the resumed run does it again)
+        with (ProgressLog(self.run_dir / "progress.csv", self.evaluations) as progress,
+              Reporter(self.console, cfg.steps, self.quiet) as reporter,
+              self._naming_the_last_good_checkpoint(), _Signals() as signals,
+              flush_denormals()):  # a numerical setting, not only a speed one: the loop always runs with it
+            while self.step < cfg.steps:
+                self.step += 1
+                self._collect()
+                if self.step > cfg.learning_starts:
+                    self.clock.start_learning(self.step)
+                    self._update()
+                rate = self.clock.steps_per_s(self.step)
+                if self._evaluation_due():
+                    row = self._evaluate(rate)
+                    progress.write(row)
+                    reporter.evaluation(row, self.best_eval)
+                    if callback is not None and callback(row) is False:
+                        reporter.line(f"stopped by the callback at step {self.step}")
+                        break
+                    self.save()
+                elif cfg.checkpoint_every and self.step % cfg.checkpoint_every == 0:
+                    self.save()
+                self._report(reporter, rate)
+                if signals.received is not None:
+                    self._stop_on_signal(signals.received)
+        learning_steps_per_s = self.clock.learning_steps_per_s(self.step)
+        self.save()
+        result = self._result(learning_steps_per_s)
+        if not self.quiet:
+            self.console.print(summary_table(result))
+        return result
+
+    # -- one step -------------------------------------------------------------
+
+    def _collect(self) -> None:
+        """One env step into the buffer, starting an episode where the last one ended."""
+        if self.obs is None:
+            self.obs, _ = self.env.reset()
+            self.ep_return = 0.0
+        # act: uniform random in [-1, 1]^n during the warm-up, then the stochastic policy
+        if self.step <= self.config.learning_starts:
+            action = self.rng.uniform(-1.0, 1.0, self.spaces["act_dim"])
+        else:
+            action = self.agent.act(self.obs, self.rng)
+            check_action(action, self.step)
+        next_obs, reward, terminated, truncated, _ = self.env.step(self.scaler.to_env(action))
+        # next_obs is the true last observation even at a truncation: the target bootstraps from it
+        self.buffer.add(self.obs, action, reward, next_obs, terminated)
+        self.ep_return += float(reward)
+        self.obs = next_obs
+        if terminated or truncated:
+            self.episodes += 1
+            self.last_train_return = self.ep_return
+            self.obs = None
+
+    def _update(self) -> None:
+        """One update on a minibatch; the diagnostics only where a progress row will record them."""
+        batch = self.buffer.sample(self.config.batch_size, self.rng)
+        self.metrics = self.agent.update(batch, self.rng, diagnostics=self._evaluation_due())
+        check_losses(self.metrics, self.step)
+
+    def _evaluation_due(self) -> bool:
+        return bool(self.config.eval_every) and self.step % self.config.eval_every == 0
+
+    def _evaluate(self, rate: float) -> dict:
+        """Evaluate the deterministic policy; its progress row (best.npz saved on a new best)."""
+        returns = evaluate(lambda o: self.agent.act(o, deterministic=True), self.eval_env, self.scaler,
+                           self.config.eval_episodes)
+        self.last_eval = float(returns.mean())
+        m = self.metrics
+        row = {"step": self.step, "time": round(self.elapsed_before + self._session_elapsed(), 2),
+               "eval_return_mean": self.last_eval, "eval_return_std": float(returns.std()),
+               "train_return": self.last_train_return, "alpha": self.agent.alpha if m else None,
+               "regularizer": m.get("regularizer"), "q_loss": m.get("q_loss"), "actor_loss": m.get("actor_loss"),
+               "steps_per_s": round(rate, 1), "action_grad_ratio": m.get("action_grad_ratio"),
+               "param_grad_ratio": m.get("param_grad_ratio")}
+        self.evaluations.append(row)
+        if self.best_eval is None or self.last_eval > self.best_eval:
+            self.best_eval = self.last_eval
+            self.save_best()
+        return row
+
+    def _report(self, reporter: Reporter, rate: float) -> None:
+        """The progress bar (or a plain line) every 100 steps and at the last."""
+        if self.step % 100 == 0 or self.step == self.config.steps:
+            reporter.update(self.step, rate, self.last_train_return, self.last_eval,
+                            self.agent.alpha if self.metrics else None, self.metrics.get("regularizer"))
+
+    def _stop_on_signal(self, signum: int) -> None:
+        """Save, then stop with how to resume and the signal's exit code."""
+        import signal
+
+        self.save()
+        name, code = ("SIGINT", 130) if signum == signal.SIGINT else ("SIGTERM", 143)
+        raise TrainingInterrupted(f"{name} at step {self.step}: saved {self.run_dir / 'checkpoint.npz'}; resume with: "
+                                  f"aced train --resume {self.run_dir}", code)
+
+    @contextlib.contextmanager
+    def _naming_the_last_good_checkpoint(self):
+        """A divergence ends its message with the checkpoint kept (``save`` never writes a broken one)."""
+        try:
+            yield
+        except TrainingDiverged as exc:
+            last = self.run_dir / "checkpoint.npz"
+            kept = f"; the last good checkpoint is {last}" if last.exists() else "; no checkpoint had been saved yet"
+            raise TrainingDiverged(f"{exc}{kept}") from None
+
+    # -- the start and the end of a session -----------------------------------
+
+    def _run_facts(self, resumed: bool) -> dict:
+        """The rows the settings table shows after the settings."""
+        facts = {"obs/act dims": f"{self.spaces['obs_dim']}/{self.spaces['act_dim']}",
+                 "alpha target": fmt_target(self.agent.alpha_target), "kernels": kernels.backend(),
+                 "run folder": str(self.run_dir)}
+        if resumed:
+            facts["resumed at step"] = f"{self.step:,}" + (" (mid-episode: a fresh episode starts)"
+                                                          if self.resumed_mid_episode else "")
+        return facts
+
+    def _session_elapsed(self) -> float:
+        return self.clock.elapsed() if self.clock is not None else 0.0
+
+    def _result(self, learning_steps_per_s: float | None) -> TrainResult:
+        return TrainResult(self.run_dir, self.step, self.episodes, self.best_eval, self.last_eval,
+                           self.elapsed_before + self.clock.elapsed(), self.clock.steps_per_s(self.step),
+                           self.evaluations, learning_steps_per_s, self.agent, self.buffer)
+
+    # -- checkpoints ----------------------------------------------------------
 
     def write_config(self) -> None:
-        (self.run_dir / "config.json").write_text(json.dumps(
-            {"config": self.config.to_dict(), "spaces": self.spaces, "alpha_target": self.agent.target,
-             "versions": checkpoint.library_versions()}, indent=2))
+        write_config(self.run_dir, self.config, self.spaces, self.agent.alpha_target)
 
     def _meta(self, **extra) -> dict:
         state = {"step": self.step, "episodes": self.episodes, "in_episode": self.obs is not None,
@@ -296,9 +352,7 @@ class Trainer:
         """buffer.npz then checkpoint.npz (the commit point); once per step at most."""
         if self.saved_step == self.step:  # e.g. the final save right after an evaluation's
             return
-        bad = _finite_or_name(self.agent)
-        if bad is not None:  # never overwrite a good checkpoint with a broken one
-            raise TrainingDiverged(f"training diverged by step {self.step}: '{bad}' holds a non-finite value")
+        check_parameters(self.agent, self.step)  # never overwrite a good checkpoint with a broken one
         checkpoint.save_npz(self.run_dir / "buffer.npz", self.buffer.state_dict(),
                             {"format": "aced-buffer", "format_version": checkpoint.FORMAT_VERSION, "step": self.step})
         checkpoint.save_npz(self.run_dir / "checkpoint.npz", self.agent.state_dict(), self._meta())
@@ -311,9 +365,10 @@ class Trainer:
     @classmethod
     def resume(cls, run_dir: str | Path, console, steps: int | None = None, quiet: bool = False,
                threads: int | None = None) -> "Trainer":
-        """A trainer restored from ``run_dir/checkpoint.npz`` and ``buffer.npz``; ``steps`` moves the total."""
-        from dataclasses import replace as dc_replace
+        """A trainer restored from ``run_dir/checkpoint.npz`` and ``buffer.npz``; ``steps`` moves the total.
 
+        ``threads`` replaces the BLAS threads recorded in the run's settings (the entry point applies them).
+        """
         run_dir = Path(run_dir)
         if not run_dir.is_dir():
             raise RunError(f"--resume {run_dir}: no such run folder")
@@ -325,9 +380,9 @@ class Trainer:
             raise RunError(f"--resume {run_dir}: its checkpoint.npz holds no trainer state")
         config = TrainConfig.from_dict(meta["config"])
         if steps is not None:
-            config = dc_replace(config, steps=steps)
+            config = replace(config, steps=steps)
         if threads:
-            config = dc_replace(config, threads=threads)
+            config = replace(config, threads=threads)
         if config.steps < state["step"]:
             raise RunError(f"--steps {config.steps} is below the {state['step']} steps the run has already done")
         trainer = cls(config, run_dir, console, quiet, force=True)
@@ -349,137 +404,9 @@ class Trainer:
         _set_env_rng_state(trainer.env, state["env_rng"])
         if trainer.eval_env is not None and state.get("eval_env_rng") is not None:
             _set_env_rng_state(trainer.eval_env, state["eval_env_rng"])
-        trainer.evaluations = _read_progress(run_dir / "progress.csv")[: state["n_evaluations"]]
+        trainer.evaluations = read_progress(run_dir / "progress.csv")[: state["n_evaluations"]]
         trainer.resumed_mid_episode = bool(state["in_episode"])
         return trainer
-
-    # -- the loop -------------------------------------------------------------
-
-    def _session_elapsed(self) -> float:
-        return time.perf_counter() - self.t_start if hasattr(self, "t_start") else 0.0
-
-    def run(self, callback=None) -> TrainResult:
-        cfg, agent, env = self.config, self.agent, self.env
-        resumed = self.step > 0
-        if not self.quiet:
-            extra = {"obs/act dims": f"{self.spaces['obs_dim']}/{self.spaces['act_dim']}",
-                     "alpha target": _fmt_target(agent.target), "kernels": kernels.backend(),
-                     "run folder": str(self.run_dir)}
-            if resumed:
-                extra["resumed at step"] = f"{self.step:,}" + (" (mid-episode: a fresh episode starts)"
-                                                              if self.resumed_mid_episode else "")
-            self.console.print(settings_table(cfg, extra))
-        if not resumed:
-            self.write_config()
-        # the header and the rows the checkpoint knows of (on a resume, an eval logged after the
-        # checkpoint is dropped: the resumed run does it again)
-        _write_progress(self.run_dir / "progress.csv", self.evaluations)
-        progress_file = open(self.run_dir / "progress.csv", "a", newline="")
-        progress_csv = csv.DictWriter(progress_file, fieldnames=PROGRESS_FIELDS)
-        reporter = Reporter(self.console, cfg.steps, self.quiet)
-        t_learning = learning_start_step = None
-        self.t_start = time.perf_counter()
-        start_step = self.step
-        stop_reason = None
-        try:
-            # flush_denormals: without it, subnormal Adam moments slow the loop by a sixth after ~1k updates
-            with _Signals() as signals, flush_denormals():
-                while self.step < cfg.steps:
-                    self.step += 1
-                    step = self.step
-                    if self.obs is None:
-                        self.obs, _ = env.reset()
-                        self.ep_return = 0.0
-                    # act: uniform random in [-1, 1]^n during the warm-up, then the stochastic policy
-                    if step <= cfg.learning_starts:
-                        action = self.rng.uniform(-1.0, 1.0, self.spaces["act_dim"])
-                    else:
-                        action = agent.act(self.obs, self.rng)
-                        if not np.all(np.isfinite(action)):
-                            raise TrainingDiverged(f"training diverged at step {step}: the policy's action is not finite")
-                    next_obs, reward, terminated, truncated, _ = env.step(self.scaler.to_env(action))
-                    # next_obs is the true last observation even at a truncation: the target bootstraps from it
-                    self.buffer.add(self.obs, action, reward, next_obs, terminated)
-                    self.ep_return += float(reward)
-                    self.obs = next_obs
-                    if terminated or truncated:
-                        self.episodes += 1
-                        self.last_train_return = self.ep_return
-                        self.obs = None
-
-                    if step == cfg.learning_starts + 1 or (step == start_step + 1 and step > cfg.learning_starts):
-                        t_learning, learning_start_step = time.perf_counter(), step - 1
-                    if step > cfg.learning_starts:
-                        # the diagnostics only where a progress row will record them
-                        at_eval = bool(cfg.eval_every) and step % cfg.eval_every == 0
-                        self.metrics = agent.update(self.buffer.sample(cfg.batch_size, self.rng), self.rng,
-                                                    diagnostics=at_eval)
-                        for name in ("q_loss", "actor_loss", "alpha"):
-                            if not math.isfinite(self.metrics[name]):
-                                raise TrainingDiverged(f"training diverged at step {step}: "
-                                                       f"the {name.replace('_', ' ')} is {self.metrics[name]}")
-
-                    rate = (step - start_step) / max(self._session_elapsed(), 1e-9)
-                    if cfg.eval_every and step % cfg.eval_every == 0:
-                        row = self._evaluate(rate)
-                        progress_csv.writerow(row)
-                        progress_file.flush()
-                        reporter.line(f"eval at step {step}: return {row['eval_return_mean']:.1f} ± "
-                                      f"{row['eval_return_std']:.1f} (best {self.best_eval:.1f})")
-                        if callback is not None and callback(row) is False:
-                            reporter.line(f"stopped by the callback at step {step}")
-                            stop_reason = "callback"
-                            break
-                        self.save()
-                    elif cfg.checkpoint_every and step % cfg.checkpoint_every == 0:
-                        self.save()
-                    if step % 100 == 0 or step == cfg.steps:
-                        reporter.update(step, rate, self.last_train_return, self.last_eval,
-                                        agent.alpha if self.metrics else None, self.metrics.get("regularizer"))
-                    if signals.received is not None:
-                        import signal
-
-                        self.save()
-                        name = "SIGINT" if signals.received == signal.SIGINT else "SIGTERM"
-                        code = 130 if signals.received == signal.SIGINT else 143
-                        raise TrainingInterrupted(
-                            f"{name} at step {step}: saved {self.run_dir / 'checkpoint.npz'}; resume with: "
-                            f"aced train --resume {self.run_dir}", code)
-        except TrainingDiverged as exc:
-            last = self.run_dir / "checkpoint.npz"
-            kept = f"; the last good checkpoint is {last}" if last.exists() else "; no checkpoint had been saved yet"
-            raise TrainingDiverged(f"{exc}{kept}") from None
-        finally:
-            reporter.close()
-            progress_file.close()
-        learning_rate = None
-        if t_learning is not None:
-            learning_rate = (self.step - learning_start_step) / max(time.perf_counter() - t_learning, 1e-9)
-        self.save()
-        elapsed = self._session_elapsed()
-        result = TrainResult(self.run_dir, self.step, self.episodes, self.best_eval, self.last_eval,
-                             self.elapsed_before + elapsed, (self.step - start_step) / max(elapsed, 1e-9),
-                             self.evaluations, learning_rate, agent, self.buffer)
-        if not self.quiet:
-            self.console.print(summary_table(result))
-        return result
-
-    def _evaluate(self, rate: float) -> dict:
-        returns = evaluate(lambda o: self.agent.act(o, deterministic=True), self.eval_env, self.scaler,
-                           self.config.eval_episodes)
-        self.last_eval = float(returns.mean())
-        m = self.metrics
-        row = {"step": self.step, "time": round(self.elapsed_before + self._session_elapsed(), 2),
-               "eval_return_mean": self.last_eval, "eval_return_std": float(returns.std()),
-               "train_return": self.last_train_return, "alpha": self.agent.alpha if m else None,
-               "regularizer": m.get("regularizer"), "q_loss": m.get("q_loss"), "actor_loss": m.get("actor_loss"),
-               "steps_per_s": round(rate, 1), "action_grad_ratio": m.get("action_grad_ratio"),
-               "param_grad_ratio": m.get("param_grad_ratio")}
-        self.evaluations.append(row)
-        if self.best_eval is None or self.last_eval > self.best_eval:
-            self.best_eval = self.last_eval
-            self.save_best()
-        return row
 
 
 def _env_rng_state(env) -> dict:
@@ -490,18 +417,8 @@ def _set_env_rng_state(env, state: dict) -> None:
     env.unwrapped.np_random.bit_generator.state = state
 
 
-def _read_progress(path: Path) -> list[dict]:
-    if not path.exists():
-        return []
-    with open(path, newline="") as f:
-        return list(csv.DictReader(f))
-
-
-def _write_progress(path: Path, rows: list[dict]) -> None:
-    with open(path, "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=PROGRESS_FIELDS)
-        writer.writeheader()
-        writer.writerows(rows)
+# ---------------------------------------------------------------------------
+# From Python
 
 
 def train(config: TrainConfig | None = None, *, out: str | Path | None = None, force: bool = False,
@@ -512,6 +429,11 @@ def train(config: TrainConfig | None = None, *, out: str | Path | None = None, f
     e.g. ``train(env="Pendulum-v1", steps=12_000, learning_starts=1_000)``.
     ``callback(row)`` is called after every evaluation with its progress.csv row;
     returning False stops the run there (as SB3's StopTrainingOnRewardThreshold does).
+
+    The loop computes with subnormal floats flushed to zero, as ``aced train`` does, so the
+    same seed gives the same run from Python and from the command. The process-wide speed
+    settings of the command (BLAS threads, the allocator) are the caller's: ``threads`` is only
+    recorded; ``with aced_cli.runtime.process_settings(threads): train(...)`` applies them.
     """
     from rich.console import Console
 
@@ -526,7 +448,11 @@ def train(config: TrainConfig | None = None, *, out: str | Path | None = None, f
 
 def resume(run_dir: str | Path, *, steps: int | None = None, console=None, quiet: bool = False,
            threads: int | None = None, callback=None) -> TrainResult:
-    """Continue the run in ``run_dir`` from its checkpoint, up to ``steps`` in total."""
+    """Continue the run in ``run_dir`` from its checkpoint, up to ``steps`` in total.
+
+    As with ``train``, the process settings are the caller's (``resume_threads`` says which
+    BLAS threads ``aced train --resume`` applies).
+    """
     from rich.console import Console
 
     if not Path(run_dir).is_dir():
@@ -536,30 +462,13 @@ def resume(run_dir: str | Path, *, steps: int | None = None, console=None, quiet
         return trainer.run(callback)
 
 
-def _fmt_target(target: float | None) -> str:
-    return "-" if target is None else f"{target:.4g}"
-
-
-def _curve(rows: list[dict]) -> str:
-    from .plot import sparkline
-
-    values = [float(r["eval_return_mean"]) for r in rows if r.get("eval_return_mean") not in (None, "")]
-    return f"{sparkline(values)}  ({min(values):.0f} to {max(values):.0f})" if values else "-"
-
-
-def summary_table(result: TrainResult):
-    from rich.table import Table
-
-    table = Table(title="aced train: done", show_header=False)
-    best = "best.npz" if result.best_eval_return is not None else "checkpoint.npz"
-    fmt = lambda v: "-" if v is None else f"{v:.1f}"  # noqa: E731
-    for name, value in (("steps", f"{result.steps:,}"), ("episodes", str(result.episodes)),
-                        ("best eval return", fmt(result.best_eval_return)),
-                        ("last eval return", fmt(result.last_eval_return)),
-                        ("eval curve", _curve(result.evaluations)),
-                        ("time", f"{result.elapsed_s:.0f} s"), ("steps/s", f"{result.steps_per_s:.0f}"),
-                        ("run folder", str(result.run_dir)),
-                        ("evaluate", f"aced eval {result.run_dir / best}")):
-        table.add_row(name, value)
-    return table
-
+def resume_threads(run_dir: str | Path, threads: int | None = None) -> int:
+    """The BLAS threads a resumed run records: ``threads`` if given, else those of its checkpoint
+    (0, the library's default, where there is none to read: ``resume`` then says why)."""
+    if threads:
+        return threads
+    try:
+        meta = checkpoint.load_npz_meta(Path(run_dir) / "checkpoint.npz")
+        return int(meta["config"].get("threads") or 0)
+    except (checkpoint.CheckpointError, KeyError, TypeError, ValueError, AttributeError):
+        return 0

@@ -1,4 +1,5 @@
-"""Process-level speed settings: the flush-to-zero mode and the BLAS thread setter."""
+"""Process-level speed settings: the flush-to-zero mode, the BLAS thread setter, and
+process_settings, which the entry points apply."""
 
 import platform
 import sys
@@ -7,7 +8,7 @@ import numpy as np
 import pytest
 
 from aced_cli import nn
-from aced_cli.runtime import flush_denormals, get_blas_threads, set_blas_threads
+from aced_cli.runtime import flush_denormals, get_blas_threads, process_settings, set_blas_threads
 
 SUBNORMAL = np.float32(1e-39)  # below float32's smallest normal, 1.18e-38
 SUPPORTED = sys.platform.startswith("linux") and platform.machine().lower() in ("x86_64", "aarch64")
@@ -62,3 +63,16 @@ def test_blas_threads_can_be_set_and_read_back():
         assert set_blas_threads(1) and get_blas_threads() == 1
     finally:
         set_blas_threads(before)
+
+
+def test_process_settings_set_the_threads_for_the_process_and_flush_within_the_block():
+    before = get_blas_threads()
+    try:
+        with process_settings(threads=2):
+            assert before is None or get_blas_threads() == 2
+            assert (np.float32(1e-30) * np.float32(1e-10) == 0.0) == SUPPORTED
+        assert np.float32(1e-30) * np.float32(1e-10) == np.float32(1e-40)  # the caller's mode is back
+        assert before is None or get_blas_threads() == 2  # the threads stay set
+    finally:
+        if before is not None:
+            set_blas_threads(before)

@@ -2,6 +2,7 @@
 
 import csv
 import json
+import platform
 import subprocess
 import sys
 
@@ -14,7 +15,7 @@ import aced_cli
 from aced_cli.checkpoint import load_npz
 from aced_cli.cli import main
 from aced_cli.envs import ActionScaler
-from aced_cli.trainer import PROGRESS_FIELDS
+from aced_cli.rundir import PROGRESS_FIELDS
 
 TINY = dict(hidden=(16, 16), batch_size=32, eval_episodes=1)
 
@@ -208,3 +209,57 @@ def test_valid_settings_pass_the_check():
     for settings in (dict(alpha="0.3"), dict(alpha="0"), dict(policy="nf", reg="entropy", n=1), dict(joint=True),
                      dict(policy="gm", noise_dim=4), dict(atoms=1)):
         validate(TrainConfig(**settings))  # raises ConfigError on a refusal
+
+
+class ProbeEnv(gym.Env):
+    """Records at every reset whether subnormal floats are flushed to zero, and the BLAS threads."""
+
+    seen: list = []
+
+    def __init__(self):
+        self.observation_space = spaces.Box(-1.0, 1.0, (2,), np.float64)
+        self.action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
+
+    def reset(self, *, seed=None, options=None):
+        from aced_cli.runtime import get_blas_threads
+
+        super().reset(seed=seed)
+        ProbeEnv.seen.append((bool(np.float32(1e-30) * np.float32(1e-10) == 0), get_blas_threads()))
+        return np.zeros(2), {}
+
+    def step(self, action):
+        return np.zeros(2), 0.0, False, False, {}
+
+
+gym.register("AcedProbe-v0", entry_point=ProbeEnv, max_episode_steps=10)
+
+
+def test_aced_train_applies_the_process_settings_and_the_library_leaves_them(tmp_path):
+    from aced_cli.runtime import get_blas_threads, set_blas_threads
+
+    before = get_blas_threads()
+    if before is None:
+        pytest.skip("no OpenBLAS found in this process")
+    flushes = sys.platform.startswith("linux") and platform.machine().lower() in ("x86_64", "aarch64")
+    args = ["train", "--env", "AcedProbe-v0", "--steps", "30", "--learning-starts", "30", "--eval-every", "0",
+            "--hidden", "8", "--quiet"]
+    try:
+        set_blas_threads(1)
+        ProbeEnv.seen = []
+        assert main([*args, "--threads", "2", "--out", str(tmp_path / "cli")]) == 0
+        assert len(ProbeEnv.seen) == 4 and set(ProbeEnv.seen) == {(flushes, 2)}  # the seeded reset, 3 episodes
+        assert np.float32(1e-30) * np.float32(1e-10) == np.float32(1e-40)  # the caller's float mode is back
+        # --resume without --threads: those the run recorded
+        set_blas_threads(1)
+        ProbeEnv.seen = []
+        assert main(["train", "--resume", str(tmp_path / "cli"), "--steps", "40", "--quiet"]) == 0
+        assert ProbeEnv.seen and set(ProbeEnv.seen) == {(flushes, 2)}
+        # from Python, the process keeps its own settings; threads is only recorded
+        set_blas_threads(1)
+        ProbeEnv.seen = []
+        aced_cli.train(env="AcedProbe-v0", steps=30, learning_starts=30, eval_every=0, hidden=(8,), threads=2,
+                       quiet=True, out=tmp_path / "api")
+        # the seeded reset before the loop sees the caller's mode; the loop flushes subnormals either way
+        assert len(ProbeEnv.seen) == 4 and ProbeEnv.seen[0] == (False, 1) and set(ProbeEnv.seen[1:]) == {(flushes, 1)}
+    finally:
+        set_blas_threads(before)

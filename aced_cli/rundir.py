@@ -1,0 +1,119 @@
+"""The folder a run trains into: its default name, its preparation under a lock, config.json,
+progress.csv and the memory check before the buffer is made (``runs.py`` reads finished folders)."""
+
+from __future__ import annotations
+
+import csv
+import json
+import re
+import time
+from pathlib import Path
+
+from . import checkpoint
+from .buffer import ReplayBuffer
+from .config import TrainConfig
+
+PROGRESS_FIELDS = ("step", "time", "eval_return_mean", "eval_return_std", "train_return", "alpha",
+                   "regularizer", "q_loss", "actor_loss", "steps_per_s", "action_grad_ratio",
+                   "param_grad_ratio")
+
+
+class RunError(ValueError):
+    """A run that cannot start, with one sentence saying why."""
+
+
+def default_run_dir(config: TrainConfig) -> Path:
+    env = re.sub(r"[^A-Za-z0-9_.-]+", "_", config.env)
+    phi = config.phi if config.reg in ("ged", "internal") else "-"
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    return Path("runs") / f"{env}-{config.policy}-{config.reg}-{phi}-s{config.seed}-{stamp}"
+
+
+def prepare_run_dir(run_dir: Path, force: bool = False) -> Path:
+    """Empty the run folder of an earlier run (refused unless ``force``). Called under
+    ``run_folder_lock``, which has already made the folder and written to it."""
+    if (run_dir / "config.json").exists() and not force:
+        raise RunError(f"--out {run_dir} already holds a run; resume it with --resume {run_dir}, "
+                       "choose another folder, or pass --force to overwrite it")
+    for stale in ("checkpoint.npz", "best.npz", "buffer.npz", "progress.csv"):
+        (run_dir / stale).unlink(missing_ok=True)
+    return run_dir
+
+
+def run_folder_lock(run_dir: Path):
+    """Hold RUN/.lock while a run trains into it: a second ``aced train`` (or a sweep) on the same
+    folder is refused instead of interleaving its checkpoints with this one's."""
+    from .runs import folder_lock
+
+    return folder_lock(run_dir, f"another process is training into {run_dir}; wait for it or stop it", RunError,
+                       kind="run folder")
+
+
+def write_config(run_dir: Path, config: TrainConfig, spaces: dict, alpha_target: float | None) -> None:
+    """config.json: the settings, the env's spaces, the automatic alpha's target, the library versions."""
+    (run_dir / "config.json").write_text(json.dumps(
+        {"config": config.to_dict(), "spaces": spaces, "alpha_target": alpha_target,
+         "versions": checkpoint.library_versions()}, indent=2))
+
+
+# ---------------------------------------------------------------------------
+# progress.csv: one row per evaluation
+
+
+def read_progress(path: Path) -> list[dict]:
+    """The rows of progress.csv as strings (none where there is no file yet)."""
+    if not path.exists():
+        return []
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def write_progress(path: Path, rows: list[dict]) -> None:
+    with open(path, "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=PROGRESS_FIELDS)
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+class ProgressLog:
+    """progress.csv open for appending, starting from the header and ``rows``; each row is flushed."""
+
+    def __init__(self, path: Path, rows: list[dict]):
+        write_progress(path, rows)
+        self.file = open(path, "a", newline="")
+        self.writer = csv.DictWriter(self.file, fieldnames=PROGRESS_FIELDS)
+
+    def write(self, row: dict) -> None:
+        self.writer.writerow(row)
+        self.file.flush()
+
+    def __enter__(self) -> "ProgressLog":
+        return self
+
+    def __exit__(self, *exc) -> bool:
+        self.file.close()
+        return False
+
+
+# ---------------------------------------------------------------------------
+# Memory
+
+
+def check_memory(rows: int, obs_dim: int, act_dim: int, force: bool) -> None:
+    """Refuse a replay buffer that would fill more than half of the available memory."""
+    need = ReplayBuffer.nbytes_for(rows, obs_dim, act_dim)
+    available = available_memory()
+    if available is not None and need > available / 2 and not force:
+        raise RunError(f"the replay buffer needs {need / 2**30:.2f} GiB ({rows:,} float32 transitions), more than "
+                       f"half of the {available / 2**30:.2f} GiB available; lower --buffer-size or pass --force")
+
+
+def available_memory() -> int | None:
+    """MemAvailable of /proc/meminfo in bytes (None where there is no such file)."""
+    try:
+        for line in open("/proc/meminfo"):
+            if line.startswith("MemAvailable:"):
+                return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return None
