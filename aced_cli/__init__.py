@@ -8,6 +8,13 @@
 
 __version__ = "0.1.0"
 
+from . import kernels as _kernels  # noqa: E402
+
+# nn.py and ged.py are plain NumPy. With numba installed (aced-cli[fast]) and ACED_NUMBA not 0,
+# their few hot primitives run as compiled loops with the same results bit for bit: this is the
+# one place that swaps them in (kernels.py says which and how).
+_kernels.install()
+
 
 def train(*args, **kwargs):
     """Run a training from Python; see ``aced_cli.trainer.train``."""

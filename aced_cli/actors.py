@@ -15,7 +15,6 @@ Every actor has the same four calls, with parameters passed in and nothing store
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,29 +32,8 @@ DENSITY_POLICIES = ("sg", "nf")  # those with log_prob: the ones SAC's entropy c
 
 
 def standard_normal(rng: np.random.Generator, shape: tuple, dtype=np.float32) -> np.ndarray:
-    """N(0, 1) draws of ``shape`` from ``rng``, by the Box-Muller transform in float32.
-
-    The actors' reparameterization noise (25k draws per update for sg at N = 32, about
-    1M for the noisy net). NumPy's float32 ziggurat costs about 10 ns a draw on the CI
-    machine kind; this, built on NumPy's SIMD float32 log, sin and cos, costs half that.
-    The radius comes from float64 uniforms, so draws reach 8.5 standard deviations
-    (float32 uniforms would stop them at 5.8). Other dtypes use ``rng.standard_normal``.
-    """
-    if np.dtype(dtype) != np.float32:
-        return rng.standard_normal(shape, dtype=dtype)
-    size = math.prod(shape)
-    half = (size + 1) // 2
-    out = np.empty(2 * half, dtype=np.float32)
-    radius, second = out[:half], out[half:]
-    np.subtract(1.0, rng.random(half), out=radius, casting="same_kind")  # 1 - u in (0, 1]: log is finite
-    np.log(radius, out=radius)
-    radius *= -2.0
-    np.sqrt(radius, out=radius)  # R = sqrt(-2 log(1 - u))
-    theta = rng.random(half, dtype=np.float32)
-    theta *= np.float32(2.0 * np.pi)
-    np.multiply(radius, np.sin(theta), out=second)  # R sin(theta) and R cos(theta): independent N(0, 1)
-    radius *= np.cos(theta, out=theta)
-    return out[:size].reshape(shape)
+    """N(0, 1) draws of ``shape`` from ``rng``, in ``dtype`` (the actors' reparameterization noise)."""
+    return rng.standard_normal(shape, dtype=dtype)
 
 
 def _squash(pre: np.ndarray) -> np.ndarray:
@@ -87,6 +65,19 @@ class Actor:
             raise ValueError(f"observations must have shape (B, {self.obs_dim}), got {obs.shape}")
         return obs
 
+    def act(self, params, obs, rng: np.random.Generator | None = None, deterministic: bool = False) -> np.ndarray:
+        """Actions in [-1, 1] for observations (B, m), or one (m,): the mode, or one sample from rng."""
+        obs = np.asarray(obs, dtype=self.dtype)
+        single = obs.ndim == 1
+        batch = self._obs(obs[None] if single else obs)
+        if deterministic:
+            a = self.mode(params, batch)
+        elif rng is None:
+            raise ValueError("a stochastic action needs rng (a numpy Generator); or pass deterministic=True")
+        else:
+            a = self.sample(params, batch, 1, rng)[0][0]
+        return a[0] if single else a
+
     def sample_blocks(self, params, obs_blocks, n_samples, rng) -> list:
         """``sample`` of several blocks of observations (an update's s and s'): a list of
         (actions, cache), with the same draws from rng, in block order, as calling
@@ -103,7 +94,7 @@ class _OneForwardPerState(Actor):
         return self._draw(params, out, net_cache, n_samples, rng)
 
     def sample_blocks(self, params, obs_blocks, n_samples, rng) -> list:
-        # one forward of all the blocks: one 512-row matmul per layer costs less than two of 256
+        # one forward of all the blocks: one matmul of all their rows per layer instead of one per block
         blocks = [self._obs(obs) for obs in obs_blocks]
         out, net_cache = nn.forward(params, np.concatenate(blocks))
         samples, start = [], 0

@@ -2,7 +2,7 @@
 
 One ``Agent`` holds the actor, the twin critics (one stacked MLP, E = 2), their
 targets, log alpha and an Adam optimizer for each. ``Agent.update(batch, rng)``
-is one gradient step of everything, in the paper's order.
+is one gradient step of everything, in Algorithm 1's order.
 """
 
 from __future__ import annotations
@@ -12,17 +12,15 @@ import math
 import numpy as np
 
 from . import ged, nn
-from .actors import DENSITY_POLICIES, make_actor
+from .actors import make_actor
 from .buffer import Batch
-from .config import TrainConfig
+from .config import TrainConfig, validate
 
 
 class Agent:
     def __init__(self, config: TrainConfig, obs_dim: int, act_dim: int, rng: np.random.Generator,
                  dtype=np.float32):
-        if config.reg == "entropy" and config.policy not in DENSITY_POLICIES:
-            raise ValueError(f"the entropy regularizer (SAC) needs a density: use it with the "
-                             f"{' or '.join(DENSITY_POLICIES)} policy")
+        validate(config)  # one sentence (a ConfigError, a ValueError) for settings that cannot work
         self.config = config
         self.obs_dim, self.act_dim, self.dtype = int(obs_dim), int(act_dim), dtype
         self.actor = make_actor(config.policy, obs_dim, act_dim, config.hidden, dtype, **config.actor_options)
@@ -35,7 +33,7 @@ class Agent:
         self.qf_opt = nn.Adam(self.qf_params, lr=config.lr)
         self.alpha_opt = nn.Adam(self.log_alpha, lr=config.lr)
         self.phi = ged.get_phi(config.phi) if config.reg in ("ged", "internal") else None
-        self.target = self._target_value()
+        self.alpha_target = self._target_value()  # T of the automatic alpha (None: alpha is not tuned)
 
     # -- the regularizer ------------------------------------------------------
 
@@ -65,7 +63,7 @@ class Agent:
         A gradient that does not apply (or ``need_grad=False``, for the critic target) is None.
         The joint form (``joint``) draws its Monte Carlo uniform samples from ``rng``.
         """
-        reg, dtype = self.config.reg, self.dtype  # the networks' precision (float32: half the cost at N = 32)
+        reg, dtype = self.config.reg, self.dtype  # the networks' precision
         per_dim = not self.config.joint
         if reg == "ged":
             values, d_actions = ged.regularizer_value_and_grad(actions, self.phi, per_dim=per_dim,
@@ -103,40 +101,54 @@ class Agent:
     # -- the update -----------------------------------------------------------
 
     def update(self, batch: Batch, rng: np.random.Generator, diagnostics: bool = False) -> dict[str, float]:
-        """One update of the critics, the actor and alpha from a minibatch; returns its metrics
-        (with ``diagnostics``, also ``action_grad_ratio``: see ``actor_loss_and_grads``)."""
-        alpha = self.alpha  # this step's alpha, taken before its own update (as in SB3's SAC)
+        """One update from a minibatch, in Algorithm 1's order (lines 9-12): critics, actor,
+        alpha, Polyak; returns its metrics (with ``diagnostics``, also the gradient ratios of
+        ``actor_loss_and_grads``).
 
-        # 1. N reparameterized actions per state at s, and the regularizer F^(s) with its gradient;
-        #    the target's actions at s' come from the same actor forward (the actor has not moved)
+        Where it departs from Algorithm 1, and why:
+        - the actor's N samples at s and the target's at s' come from one actor forward drawn
+          first, and the actor step reuses the samples at s: the actor has not moved in
+          between, so they have the law Algorithm 1 samples from, for one forward instead of two;
+        - every step uses this update's alpha, the one from before alpha's own step (the
+          critics' and the actor's alpha are the same in Algorithm 1, which leaves open
+          whether the alpha step sees the new actor; it uses the F^(s) of the samples above).
+        """
+        alpha = self.alpha
+        # 0. N reparameterized actions per state at s and at s', and F^(s) with its gradient
         (a_pi, pi_cache), next_sample = self.actor.sample_blocks(
             self.actor_params, (batch.obs, batch.next_obs), self.config.n, rng)
         f_s, df_da, df_dlogp = self.regularizer(a_pi, pi_cache, rng=rng)
+        q_loss, q = self.critic_step(batch, alpha, rng, next_sample)
+        actor_loss, extra = self.actor_step(batch.obs, a_pi, pi_cache, f_s, df_da, df_dlogp, alpha, diagnostics)
+        alpha_loss = self.alpha_step(f_s)
+        nn.polyak_update(self.qf_target_params, self.qf_params, self.config.tau)
+        return {"q_loss": q_loss, "actor_loss": actor_loss, "alpha": alpha, "alpha_loss": alpha_loss,
+                "regularizer": float(np.mean(f_s)), "q_mean": float(q.mean()), **extra}
 
-        # 2. alpha: minimize log_alpha * mean(F^(s) - T), pushing mean F^ towards the target T
-        alpha_loss = 0.0
-        if self.target is not None:
-            gap = float(np.mean(f_s) - self.target)
-            alpha_loss = float(self.log_alpha["log_alpha"][0]) * gap
-            self.alpha_opt.step(self.log_alpha, {"log_alpha": np.array([gap])})
-
-        # 3. critics: one step on the regularized Bellman residual (paper eq. 8)
+    def critic_step(self, batch: Batch, alpha: float, rng: np.random.Generator, next_sample) -> tuple[float, np.ndarray]:
+        """1. One Adam step of both critics on the regularized Bellman residual (paper eq. 8)."""
         y = self.critic_target(batch, alpha, rng, next_sample)
         q_loss, q_grads, q = self.critic_loss_and_grads(batch, y)
         self.qf_opt.step(self.qf_params, q_grads)
+        return q_loss, q
 
-        # 4. Polyak averaging of the target critics, every step
-        nn.polyak_update(self.qf_target_params, self.qf_params, self.config.tau)
-
-        # 5. actor: one step on the paper's eq. (9), with the step-1 samples and caches
-        #    (the actor has not moved since), through the updated critics
+    def actor_step(self, obs, a_pi, pi_cache, f_s, df_da, df_dlogp, alpha, diagnostics: bool) -> tuple[float, dict]:
+        """2. One Adam step of the actor on the paper's eq. (9), through the critics just updated."""
         extra: dict = {}
-        actor_loss, actor_grads = self.actor_loss_and_grads(batch.obs, a_pi, pi_cache, f_s, df_da, df_dlogp, alpha,
+        actor_loss, actor_grads = self.actor_loss_and_grads(obs, a_pi, pi_cache, f_s, df_da, df_dlogp, alpha,
                                                             extra if diagnostics else None)
         self.actor_opt.step(self.actor_params, actor_grads)
+        return actor_loss, extra
 
-        return {"q_loss": q_loss, "actor_loss": actor_loss, "alpha": alpha, "alpha_loss": alpha_loss,
-                "regularizer": float(np.mean(f_s)), "q_mean": float(q.mean()), **extra}
+    def alpha_step(self, f_s: np.ndarray) -> float:
+        """3. One Adam step of log alpha on log_alpha * mean(F^(s) - T), pushing mean F^ towards
+        the target T (nothing to do for a fixed alpha or no regularizer); returns that loss."""
+        if self.alpha_target is None:
+            return 0.0
+        gap = float(np.mean(f_s) - self.alpha_target)
+        alpha_loss = float(self.log_alpha["log_alpha"][0]) * gap
+        self.alpha_opt.step(self.log_alpha, {"log_alpha": np.array([gap])})
+        return alpha_loss
 
     def critic_target(self, batch: Batch, alpha: float, rng: np.random.Generator,
                       next_sample: tuple | None = None) -> np.ndarray:
@@ -211,16 +223,7 @@ class Agent:
 
     def act(self, obs: np.ndarray, rng: np.random.Generator | None = None, deterministic: bool = False) -> np.ndarray:
         """Actions in [-1, 1] for observations (B, m) (or one (m,)); sampled unless deterministic."""
-        obs = np.asarray(obs, dtype=self.dtype)
-        single = obs.ndim == 1
-        obs2 = obs[None] if single else obs
-        if deterministic:
-            a = self.actor.mode(self.actor_params, obs2)
-        elif rng is None:
-            raise ValueError("a stochastic action needs rng (a numpy Generator); or pass deterministic=True")
-        else:
-            a = self.actor.sample(self.actor_params, obs2, 1, rng)[0][0]
-        return a[0] if single else a
+        return self.actor.act(self.actor_params, obs, rng, deterministic)
 
     # -- state as plain arrays ------------------------------------------------
 

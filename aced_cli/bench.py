@@ -19,7 +19,7 @@ from . import kernels
 from .agent import Agent
 from .buffer import Batch
 from .config import TrainConfig
-from .runtime import flush_denormals, get_blas_threads, keep_freed_memory, set_blas_threads
+from .runtime import get_blas_threads, process_settings
 
 # (label, overrides of the paper's settings): the Table 4 analogue and the other architectures
 VARIANTS = [
@@ -50,7 +50,6 @@ def synthetic_batch(rng: np.random.Generator, batch: int, obs_dim: int, act_dim:
 
 
 def make_agent(config: TrainConfig, obs_dim: int, act_dim: int, seed: int = 0):
-    keep_freed_memory()  # as the trainer does
     rng = np.random.default_rng(seed)
     agent = Agent(config, obs_dim, act_dim, rng)
     batches = [synthetic_batch(rng, config.batch_size, obs_dim, act_dim) for _ in range(4)]
@@ -72,20 +71,14 @@ def update_rates(configs: dict[str, TrainConfig], obs_dim: int, act_dim: int, up
             for i in range(3):  # warm caches and the allocator
                 agent.update(batches[i % 4], rng)
     rates: dict[str, list[float]] = {label: [] for label in configs}
-    with flush_denormals():  # as the trainer does
-        for _ in range(rounds):
-            for label, (agent, batches, rng) in setups.items():
-                with kernels.use(fused[label]):
-                    t0 = time.perf_counter()
-                    for i in range(updates):
-                        agent.update(batches[i % 4], rng)
-                    rates[label].append(updates / (time.perf_counter() - t0))
+    for _ in range(rounds):
+        for label, (agent, batches, rng) in setups.items():
+            with kernels.use(fused[label]):
+                t0 = time.perf_counter()
+                for i in range(updates):
+                    agent.update(batches[i % 4], rng)
+                rates[label].append(updates / (time.perf_counter() - t0))
     return {label: float(np.median(r)) for label, r in rates.items()}
-
-
-def updates_per_second(config: TrainConfig, obs_dim: int, act_dim: int, updates: int = 20, rounds: int = 5) -> float:
-    """Updates/s of one config (see ``update_rates``)."""
-    return update_rates({"config": config}, obs_dim, act_dim, updates, rounds)["config"]
 
 
 # ---------------------------------------------------------------------------
@@ -195,43 +188,44 @@ def peak_rss_of_run(env_id: str, steps: int, warmup: int, buffer_size: int = 1_0
 
 def run(env_id: str = "Hopper-v4", steps: int = 2000, warmup: int = 2000, threads: int = 0,
         updates: int = 20, memory: bool = True, progress=None) -> dict:
-    """All the figures of ``aced bench``; ``progress(label)`` is told what is being measured."""
+    """All the figures of ``aced bench``, under the process settings of ``aced train``
+    (``runtime.process_settings``); ``progress(label)`` is told what is being measured."""
     from .envs import make_env, space_signature
 
-    if threads:
-        set_blas_threads(threads)
-    spaces = space_signature(make_env(env_id))
-    obs_dim, act_dim = spaces["obs_dim"], spaces["act_dim"]
-    say = progress or (lambda label: None)
-    results = {"env": env_id, "obs_dim": obs_dim, "act_dim": act_dim, "blas_threads": get_blas_threads(),
-               "kernels": kernels.backend()}
-    configs = {label: replace(TrainConfig(), **overrides) for label, overrides in VARIANTS}
-    numpy_only = ()
-    if kernels.get() is not None:  # what the fused kernels buy, in the same sitting
-        configs[NUMPY_VARIANT], numpy_only = TrainConfig(), (NUMPY_VARIANT,)
-    say(f"updates/s of {len(configs)} variants, taking turns")
-    results["updates"] = update_rates(configs, obs_dim, act_dim, updates, numpy_only=numpy_only)
-    say("matmul ceiling of the default update")
-    ceiling = matmul_ceiling(TrainConfig(), obs_dim, act_dim)
-    ceiling["updates_per_s"] = 1.0 / ceiling["seconds"]
-    results["ceiling"] = ceiling
-    say(f"env steps/s of the training loop on {env_id}")
-    results["loop"] = env_steps_per_second(env_id, steps, warmup)
-    if memory:
-        say(f"peak memory of a {env_id} run with a 1M-capacity buffer")
-        results["memory"] = peak_rss_of_run(env_id, steps=min(steps, 1000), warmup=warmup)
-    base = results["updates"][BASELINE]
-    results["ratios"] = {
-        "vs_sac": {k: v / base for k, v in results["updates"].items()},
-        "vs_ceiling": {k: v / ceiling["updates_per_s"] for k, v in results["updates"].items()},
-        "loop_vs_ceiling": results["loop"]["steps_per_s"] / ceiling["updates_per_s"],
-        "n32_nq2_vs_n2": results["updates"]["ACED sg N=2"] / results["updates"]["ACED sg N=32 --n-q 2"],
-        "n32_vs_n2": results["updates"]["ACED sg N=2"] / results["updates"]["ACED sg N=32"],
-    }
-    results["table4"] = table4(results["updates"])
-    if numpy_only:
-        results["ratios"]["fused_vs_numpy"] = results["updates"][DEFAULT_VARIANT] / results["updates"][NUMPY_VARIANT]
-    return results
+    with process_settings(threads):
+        spaces = space_signature(make_env(env_id))
+        obs_dim, act_dim = spaces["obs_dim"], spaces["act_dim"]
+        say = progress or (lambda label: None)
+        results = {"env": env_id, "obs_dim": obs_dim, "act_dim": act_dim, "blas_threads": get_blas_threads(),
+                   "kernels": kernels.backend()}
+        configs = {label: replace(TrainConfig(), **overrides) for label, overrides in VARIANTS}
+        numpy_only = ()
+        if kernels.get() is not None:  # what the fused kernels buy, in the same sitting
+            configs[NUMPY_VARIANT], numpy_only = TrainConfig(), (NUMPY_VARIANT,)
+        say(f"updates/s of {len(configs)} variants, taking turns")
+        results["updates"] = update_rates(configs, obs_dim, act_dim, updates, numpy_only=numpy_only)
+        say("matmul ceiling of the default update")
+        ceiling = matmul_ceiling(TrainConfig(), obs_dim, act_dim)
+        ceiling["updates_per_s"] = 1.0 / ceiling["seconds"]
+        results["ceiling"] = ceiling
+        say(f"env steps/s of the training loop on {env_id}")
+        results["loop"] = env_steps_per_second(env_id, steps, warmup)
+        if memory:
+            say(f"peak memory of a {env_id} run with a 1M-capacity buffer")
+            results["memory"] = peak_rss_of_run(env_id, steps=min(steps, 1000), warmup=warmup)
+        base = results["updates"][BASELINE]
+        results["ratios"] = {
+            "vs_sac": {k: v / base for k, v in results["updates"].items()},
+            "vs_ceiling": {k: v / ceiling["updates_per_s"] for k, v in results["updates"].items()},
+            "loop_vs_ceiling": results["loop"]["steps_per_s"] / ceiling["updates_per_s"],
+            "n32_nq2_vs_n2": results["updates"]["ACED sg N=2"] / results["updates"]["ACED sg N=32 --n-q 2"],
+            "n32_vs_n2": results["updates"]["ACED sg N=2"] / results["updates"]["ACED sg N=32"],
+        }
+        results["table4"] = table4(results["updates"])
+        if numpy_only:
+            rates = results["updates"]
+            results["ratios"]["fused_vs_numpy"] = rates[DEFAULT_VARIANT] / rates[NUMPY_VARIANT]
+        return results
 
 
 def table4(rates: dict) -> list[dict]:

@@ -175,16 +175,10 @@ class Policy:
         import numpy as np
 
         obs = np.asarray(obs, dtype=np.float32)
-        single = obs.ndim == 1
-        batch = obs[None] if single else obs
-        if batch.ndim != 2 or batch.shape[1] != self.spaces["obs_dim"]:
+        if obs.ndim not in (1, 2) or obs.shape[-1] != self.spaces["obs_dim"]:
             raise ValueError(f"this policy takes observations of shape ({self.spaces['obs_dim']},) "
                              f"or (B, {self.spaces['obs_dim']}), got {obs.shape}")
-        if self.deterministic:
-            a = self.actor.mode(self.params, batch)
-        else:
-            a = self.actor.sample(self.params, batch, 1, self.rng)[0][0]
-        return a[0] if single else a
+        return self.actor.act(self.params, obs, self.rng, self.deterministic)
 
     def __call__(self, obs):
         return self.scaler.to_env(self.normalized(obs))

@@ -10,9 +10,7 @@ unbiased estimator of the paper's eq. (4):
     m(x) = E_{y~U[-1,1]} phi((x - y)^2),  const = n E_{y,y'~U[-1,1]} phi((y - y')^2).
 
 Everything here is vectorised over samples and states, in float64 unless a ``dtype`` says
-otherwise (the agent computes in its networks' float32). With numba installed, the float32
-pair and uniform terms of power-0.5 and power-0.25 run as fused loops (``kernels.py``)
-with bit-identical results; the NumPy code here is their reference.
+otherwise (the agent computes in its networks' float32).
 """
 
 from __future__ import annotations
@@ -23,8 +21,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-
-from . import kernels
 
 EPS = 1e-6  # added to z in the pair term only (the authors' value): equal samples stay finite
 ACTION_CLIP = 1.0 - 1e-6  # actions are clipped to +-this before m and m' (log is singular at the ends)
@@ -59,14 +55,6 @@ def _float(z) -> np.ndarray:
     return z if z.dtype in (np.float32, np.float64) else z.astype(np.float64)
 
 
-def _into(out: np.ndarray | None, value: np.ndarray) -> np.ndarray:
-    """``value``, copied into ``out`` when one is given (phi's ``out=`` for families without a fast path)."""
-    if out is None:
-        return value
-    out[...] = value
-    return out
-
-
 def _xlogx(x: np.ndarray) -> np.ndarray:
     """x log x with 0 log 0 = 0."""
     x = np.asarray(x, dtype=np.float64)
@@ -88,18 +76,14 @@ class Phi:
 
     name: str
 
-    def __call__(self, z, out=None):
-        """phi(z); ``out`` (an array of z's shape, z itself say) receives it when given."""
+    def __call__(self, z):
         raise NotImplementedError
 
     def deriv(self, z):
         raise NotImplementedError
 
-    def value_and_deriv(self, z, overwrite: bool = False):
-        """(phi(z), phi'(z)) at once; families override it where one reuses the other.
-
-        ``overwrite=True`` lets phi'(z) be written into z (the pair term's largest array).
-        """
+    def value_and_deriv(self, z):
+        """(phi(z), phi'(z)) at once; families override it where one reuses the other."""
         return self(z), self.deriv(z)
 
     def G(self, t):
@@ -135,23 +119,19 @@ class Phi:
 class PowerPhi(Phi):
     k: float
 
-    def __call__(self, z, out=None):
-        # sqrt is several times cheaper than a general power: it matters at N = 32
-        if self.k == 0.5:
-            return np.sqrt(z, out=out)
+    def __call__(self, z):
+        if self.k == 0.5:  # z^(1/2) and z^(1/4) by square roots, cheaper than a general power
+            return np.sqrt(z)
         if self.k == 0.25:
-            root = np.sqrt(z, out=out)
-            return np.sqrt(root, out=root if isinstance(root, np.ndarray) else None)  # in place unless a scalar
-        return np.power(z, self.k, out=out)
+            return np.sqrt(np.sqrt(z))
+        return np.power(z, self.k)
 
     def deriv(self, z):
         return self.k * np.power(z, self.k - 1.0)
 
-    def value_and_deriv(self, z, overwrite: bool = False):
+    def value_and_deriv(self, z):
         value = self(z)
-        deriv = np.divide(value, z, out=z if overwrite else None)  # k z^(k-1) from z^k: no second power
-        deriv *= self.k
-        return value, deriv
+        return value, value / z * self.k  # phi'(z) = k z^(k-1) = k phi(z) / z: no second power
 
     def uniform_mean_and_deriv(self, x, need_deriv: bool = True):
         # m = ((1+x)^(2K+1) + (1-x)^(2K+1)) / (2(2K+1)), m' = ((1+x)^(2K) - (1-x)^(2K)) / 2
@@ -177,16 +157,12 @@ class PowerPhi(Phi):
 
 @dataclass(frozen=True, repr=False)
 class LogPhi(Phi):
-    def __call__(self, z, out=None):
+    def __call__(self, z):
         with np.errstate(divide="ignore"):
-            return np.log(z, out=out)
+            return np.log(z)
 
     def deriv(self, z):
         return 1.0 / _float(z)
-
-    def value_and_deriv(self, z, overwrite: bool = False):
-        value = np.log(z)
-        return value, np.divide(1.0, z, out=z if overwrite else None)
 
     def uniform_mean_and_deriv(self, x, need_deriv: bool = True):
         # m = (1+x) log(1+x) + (1-x) log(1-x) - 2, m' = log(1+x) - log(1-x); |x| < 1 here
@@ -208,8 +184,8 @@ class LogPhi(Phi):
 class Log1pPhi(Phi):
     k: float
 
-    def __call__(self, z, out=None):
-        return _into(out, np.log1p(self.k * _float(z)))
+    def __call__(self, z):
+        return np.log1p(self.k * _float(z))
 
     def deriv(self, z):
         return self.k / (1.0 + self.k * _float(z))
@@ -226,9 +202,9 @@ class Log1pPhi(Phi):
 class FracPhi(Phi):
     k: float
 
-    def __call__(self, z, out=None):
+    def __call__(self, z):
         z = _float(z)
-        return _into(out, z / (z + self.k))
+        return z / (z + self.k)
 
     def deriv(self, z):
         return self.k / (_float(z) + self.k) ** 2
@@ -245,8 +221,8 @@ class FracPhi(Phi):
 class ExpPhi(Phi):
     k: float
 
-    def __call__(self, z, out=None):
-        return _into(out, -np.expm1(-self.k * _float(z)))
+    def __call__(self, z):
+        return -np.expm1(-self.k * _float(z))
 
     def deriv(self, z):
         return self.k * np.exp(-self.k * _float(z))
@@ -295,11 +271,8 @@ def _offset_blocks(n_samples: int):
 
 
 def _pair_differences(a: np.ndarray) -> np.ndarray:
-    """a^i - a^j for every pair i < j of (N, B, n) samples: (P, B, n), in ``_offset_blocks`` order.
-
-    Each block is one subtraction of two contiguous slices written into one buffer:
-    2.7x faster at N = 32 than gathering a[i] and a[j] first.
-    """
+    """a^i - a^j for every pair i < j of (N, B, n) samples: (P, B, n), in ``_offset_blocks`` order
+    (each block one subtraction of two slices of a, with no gathered copies)."""
     n_samples = a.shape[0]
     diff = np.empty((n_samples * (n_samples - 1) // 2,) + a.shape[1:], dtype=a.dtype)
     for k, rows in _offset_blocks(n_samples):
@@ -308,11 +281,8 @@ def _pair_differences(a: np.ndarray) -> np.ndarray:
 
 
 def _to_samples(pair_grads: np.ndarray, n_samples: int, factor: float) -> np.ndarray:
-    """factor * (g_ij to sample i, -g_ij to sample j) summed per sample: (P, ...) -> (N, ...).
-
-    ``pair_grads`` is in ``_offset_blocks`` order; the blocks are added to slices, which
-    is 1.3-2x faster than multiplying by the (N, P) incidence matrix.
-    """
+    """factor * (g_ij to sample i, -g_ij to sample j) summed per sample: (P, ...) -> (N, ...),
+    for ``pair_grads`` in ``_offset_blocks`` order."""
     grad = np.zeros((n_samples,) + pair_grads.shape[1:], dtype=pair_grads.dtype)
     for k, rows in _offset_blocks(n_samples):
         block = pair_grads[rows]  # the pairs (i, i + k), i = 0 .. N-k-1
@@ -332,69 +302,32 @@ def _check_actions(actions, dtype=np.float64) -> np.ndarray:
 
 
 def _sum_samples(x: np.ndarray, per_dim: bool = True) -> np.ndarray:
-    """Sum of (P or N, B, n) over the first and last axes (or (P, B) over the first): (B,).
-
-    Two single-axis sums, since one NumPy reduction over axes (0, 2) runs ~15x slower.
-    """
+    """Sum of (P or N, B, n) over the first and last axes (or (P, B) over the first): (B,),
+    as two single-axis sums (NumPy's one reduction over axes (0, 2) is much slower)."""
     x = x.sum(axis=0)
     return x.sum(axis=-1) if per_dim else x
 
 
-def _pair_term(a: np.ndarray, phi: Phi, per_dim: bool, need_grad: bool = True):
-    """1/(N(N-1)) sum_{i != j} g(a^i, a^j) over (N, B, n) samples and its gradient (or None).
-
-    Each unordered pair is computed once, and sends +grad to sample i, -grad to sample j.
-    At N = 32 this is the update's largest non-matmul cost (496 pairs per state), so the
-    pair arrays are reused in place wherever the maths allows.
-    """
+def pair_term(a: np.ndarray, phi: Phi, per_dim: bool = True, need_grad: bool = True):
+    """1/(N(N-1)) sum_{i != j} g(a^i, a^j) over (N, B, n) samples, (B,), and its gradient
+    (N, B, n) (or None): each unordered pair once, sending +grad to a^i and -grad to a^j."""
     n_samples = a.shape[0]
     scale = 2.0 / (n_samples * (n_samples - 1))
-    fused = kernels.for_arrays(a) if per_dim and _sqrt_power(phi) else None
-    if fused is not None:
-        return _fused_power_pair_term(fused, a, phi, scale, need_grad)
     diff = _pair_differences(a)  # (P, B, n)
-    if per_dim:
-        z = np.multiply(diff, diff, out=None if need_grad else diff)  # the value alone may overwrite diff
-    else:
-        z = np.einsum("pbd,pbd->pb", diff, diff)
-    z += EPS
+    z = (diff * diff if per_dim else np.einsum("pbd,pbd->pb", diff, diff)) + EPS
     if not need_grad:
-        return scale * _sum_samples(phi(z, out=z), per_dim), None
-    values, derivs = phi.value_and_deriv(z, overwrite=True)
-    value = scale * _sum_samples(values, per_dim)
+        return scale * _sum_samples(phi(z), per_dim), None
+    values, derivs = phi.value_and_deriv(z)
     # d g / d a^i = phi'(z) 2 (a^i - a^j), and -that for a^j
-    if per_dim:
-        derivs *= diff
-    else:
-        derivs = derivs[..., None] * diff
-    return value, _to_samples(derivs, n_samples, 2.0 * scale)
+    pair_grads = derivs * diff if per_dim else derivs[..., None] * diff
+    return scale * _sum_samples(values, per_dim), _to_samples(pair_grads, n_samples, 2.0 * scale)
 
 
-_EMPTY32 = np.empty((0, 0), dtype=np.float32)
-
-
-def _sqrt_power(phi: Phi) -> bool:
-    """Whether the fused pair term takes phi: power-0.5 or power-0.25, which need square roots only."""
-    return isinstance(phi, PowerPhi) and phi.k in (0.5, 0.25)
-
-
-def _fused_power_pair_term(fused, a: np.ndarray, phi: "PowerPhi", scale: float, need_grad: bool):
-    """``_pair_term`` for power-0.5 and power-0.25 (sqrt only) per dimension, by one compiled loop.
-
-    The same float32 operations in the same order as the NumPy code above, so the same bits,
-    without the (P, B, n) pair arrays. With the fused uniform term too, the regularizer at
-    N = 32 (B = 256, n = 3) takes 0.37 ms instead of 1.18 for its value and gradient, 0.22
-    instead of 0.56 for its value alone.
-    """
-    n_samples, batch, n_dim = a.shape
-    flat = a.reshape(n_samples, batch * n_dim)
-    sums = np.empty(batch * n_dim, dtype=np.float32)  # phi summed over the pairs, per (state, dimension)
-    grad = np.empty_like(flat) if need_grad else _EMPTY32
-    block = np.empty((n_samples - 1, flat.shape[1]), dtype=np.float32) if need_grad else _EMPTY32
-    f32 = np.float32
-    fused.power_pairs(flat, phi.k == 0.25, f32(EPS), f32(phi.k), f32(2.0 * scale), need_grad, sums, grad, block)
-    value = scale * sums.reshape(batch, n_dim).sum(axis=-1)
-    return value, grad.reshape(a.shape) if need_grad else None
+def uniform_term(a: np.ndarray, phi: Phi, need_grad: bool = True):
+    """Per dimension: sum_i m(a^i_d) over the N samples, (B, n), and m'(a^i_d), (N, B, n)
+    (or None), with the actions clipped to +-ACTION_CLIP first."""
+    means, derivs = phi.uniform_mean_and_deriv(np.clip(a, -ACTION_CLIP, ACTION_CLIP), need_grad)
+    return means.sum(axis=0), derivs
 
 
 # ---------------------------------------------------------------------------
@@ -419,28 +352,17 @@ def regularizer_value_and_grad(
     per state taken from ``rng`` (required then). ``need_grad=False`` skips the
     gradient (returned as None), e.g. for the critic target. ``dtype`` is the precision
     of the computation: float64 by default; the agent passes its networks' float32,
-    which halves the cost of the O(N^2) pair term at N = 32.
+    which is cheaper for the O(N^2) pair term.
     """
     a = _check_actions(actions, dtype)
     phi = get_phi(phi)
     n_samples, batch, n_dim = a.shape
-    value, grad = _pair_term(a, phi, per_dim, need_grad)
+    value, grad = pair_term(a, phi, per_dim, need_grad)
     if per_dim:
-        # power-0.25 only: its closed-form uniform term needs square roots only
-        quarter = isinstance(phi, PowerPhi) and phi.k == 0.25
-        fused = kernels.for_arrays(a, *([] if grad is None else [grad])) if quarter else None
-        if fused is not None:
-            # the clip, m, m' and their sums below in one loop, m' added into grad (same bits)
-            mean_sums = np.empty(batch * n_dim, dtype=np.float32)
-            fused.quarter_uniform(a.reshape(n_samples, -1), np.float32(ACTION_CLIP), np.float32(-2.0 / n_samples),
-                                  need_grad, mean_sums, grad.reshape(n_samples, -1) if need_grad else _EMPTY32)
-            mean_sums = mean_sums.reshape(batch, n_dim)
-        else:
-            means, derivs = phi.uniform_mean_and_deriv(np.clip(a, -ACTION_CLIP, ACTION_CLIP), need_grad)
-            mean_sums = means.sum(axis=0)
-            if need_grad:
-                grad += (-2.0 / n_samples) * derivs
+        mean_sums, derivs = uniform_term(a, phi, need_grad)
         value += (-2.0 / n_samples) * mean_sums.sum(axis=-1)
+        if need_grad:
+            grad += (-2.0 / n_samples) * derivs
         value += n_dim * phi.uniform_pair_mean()
     else:
         if rng is None:
@@ -463,7 +385,7 @@ def internal_energy_value_and_grad(actions: np.ndarray, phi: str | Phi, per_dim:
 
     actions: (N, B, n). Returns values (B,), grads (N, B, n) (None if not need_grad).
     """
-    return _pair_term(_check_actions(actions, dtype), get_phi(phi), per_dim, need_grad)
+    return pair_term(_check_actions(actions, dtype), get_phi(phi), per_dim, need_grad)
 
 
 def gmd_value_and_grad(actions: np.ndarray, per_dim: bool = True, dtype=np.float64) -> tuple[np.ndarray, np.ndarray]:

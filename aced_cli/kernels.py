@@ -1,22 +1,18 @@
-"""Optional fused kernels: the update's largest elementwise passes, compiled by numba.
+"""Optional compiled versions of the hot primitives of ``nn.py`` and ``ged.py`` (numba).
 
-NumPy runs every elementwise operation as its own pass over memory: Adam is 12
-passes over each parameter array, a hidden layer's bias and ReLU are 2, the ReLU's
-backward mask 2 plus a boolean temporary, the regularizer's pair term about 10 over
-(P, B, n) pair arrays (496 pairs per state at N = 32). Here each becomes one loop. With
-``pip install "aced-cli[fast]"`` (numba) the networks and the regularizer use them;
-without numba, or with ``ACED_NUMBA=0`` in the environment, the NumPy code runs.
+``nn.py`` and ``ged.py`` are plain NumPy and the reference; this module is the one
+place that knows about numba. ``install()`` (run once, by ``aced_cli/__init__.py``)
+replaces the primitives listed in ``PRIMITIVES`` with dispatchers: float32 C-contiguous
+arrays go to a compiled loop, anything else (float64 work, views) to the NumPy function.
+Each loop does the same float32 operations in the same order as the NumPy function it
+stands for, so the results are the same bits (the tests check this on whole updates)
+and the same seed gives the same run with or without numba. NumPy runs each elementwise
+operation as its own pass over memory; a loop here makes one pass.
 
-``nn.py`` and ``ged.py`` stay the reference: every kernel does the same float32
-operations in the same order as the NumPy code it replaces, so the two give
-bit-identical results (the tests check this on whole updates), and the same seed gives
-the same run with or without numba. Only float32 arrays take this path; float64 work
-(the gradient checks, the bandit) always runs the NumPy code and never loads numba.
-
-numba is imported on first use, not with the package, so ``aced --help`` stays fast.
-Compiled code is cached on disk (``cache=True``): the first run on a machine
-compiles for about a second, later ones load in about 0.3 s. numba and LLVM add
-about 110 MiB to the resident memory of a run.
+numba is imported at the first float32 call, not with the package, so ``aced --help``
+stays fast, and float64 work never loads it. Compiled code is cached on disk
+(``cache=True``). Without numba, or with ``ACED_NUMBA=0`` in the environment, the
+NumPy functions run.
 """
 
 from __future__ import annotations
@@ -89,19 +85,15 @@ def _load() -> None:
     except ImportError:  # not installed, or an installed numba that refuses this NumPy
         return
     f4, vec, mat, cube = numba.float32, numba.float32[::1], numba.float32[:, ::1], numba.float32[:, :, ::1]
-    signatures = {"adam": (_adam, numba.void(vec, vec, vec, vec, f4, f4, f4, f4)),
+    signatures = {"adam": (_adam, numba.void(vec, vec, vec, vec, f4, f4, f4, f4, f4, f4, f4, f4)),
                   "bias_relu": (_bias_relu, numba.void(cube, cube)),
-                  "relu_backward": (_relu_backward, numba.void(vec, vec)),
                   "relu_backward_rows": (_relu_backward_rows, numba.void(mat, numba.intp[::1], mat)),
-                  "outer_relu_rows": (_outer_relu_rows, numba.void(vec, vec, mat, numba.intp[::1], mat)),
-                  "polyak": (_polyak, numba.void(vec, vec, f4)),
+                  "polyak": (_polyak, numba.void(vec, vec, f4, f4)),
                   "power_pairs": (_power_pairs, numba.void(mat, numba.boolean, f4, f4, f4, numba.boolean,
-                                                           vec, mat, mat)),
-                  "quarter_uniform": (_quarter_uniform, numba.void(mat, f4, f4, numba.boolean, vec, mat))}
+                                                           vec, mat, mat))}
     try:
         # compiled here, at the first use, for the one signature each (or loaded from the disk cache);
-        # error_model="numpy": IEEE division as in NumPy, instead of Python's ZeroDivisionError check
-        # per element, which kept Adam's loop from vectorizing (4x slower)
+        # error_model="numpy": IEEE division as in NumPy, with no per-element zero check in the loops
         compiled = {name: numba.njit(sig, cache=True, nogil=True, error_model="numpy")(fn)
                     for name, (fn, sig) in signatures.items()}
     except Exception as exc:  # a numba that cannot compile here: the NumPy code still can
@@ -112,19 +104,101 @@ def _load() -> None:
 
 
 # ---------------------------------------------------------------------------
+# The seam: dispatchers that stand in for the NumPy primitives
+
+
+_reference: dict[str, object] = {}  # "module.name" -> the NumPy function a dispatcher stands in for
+_f32 = np.float32
+
+
+def _members(y: np.ndarray) -> int:
+    return y.shape[0] if y.ndim == 3 else 1
+
+
+def bias_relu(y, b):
+    k = for_arrays(y, b)
+    if k is None or b.size != _members(y) * y.shape[-1]:
+        return _reference["nn.bias_relu"](y, b)
+    k.bias_relu(y.reshape((_members(y),) + y.shape[-2:]), b.reshape(_members(y), 1, y.shape[-1]))
+    return y
+
+
+def relu_backward_rows(h, rows, d):
+    k = for_arrays(h, d) if h.ndim == 2 and rows.dtype == np.intp and rows.flags.c_contiguous else None
+    if k is None:
+        return _reference["nn.relu_backward_rows"](h, rows, d)
+    k.relu_backward_rows(h, rows, d)
+    return d
+
+
+def adam_update(p, g, m, v, t, lr, beta1, beta2, eps):
+    k = for_arrays(p, g, m, v) if p.shape == g.shape else None
+    if k is None:
+        return _reference["nn.adam_update"](p, g, m, v, t, lr, beta1, beta2, eps)
+    k.adam(p.reshape(-1), g.reshape(-1), m.reshape(-1), v.reshape(-1), _f32(beta1), _f32(1 - beta1),
+           _f32(beta2), _f32(1 - beta2), _f32(1 - beta1**t), _f32(1 - beta2**t), _f32(lr), _f32(eps))
+
+
+def polyak_array(target, online, tau):
+    k = for_arrays(target, online) if target.shape == online.shape else None
+    if k is None:
+        return _reference["nn.polyak_array"](target, online, tau)
+    k.polyak(target.reshape(-1), online.reshape(-1), _f32(tau), _f32(1 - tau))
+
+
+_EMPTY = np.empty((0, 0), dtype=np.float32)
+
+
+def pair_term(a, phi, per_dim=True, need_grad=True):
+    from .ged import EPS, PowerPhi
+
+    sqrt_power = isinstance(phi, PowerPhi) and phi.k in (0.5, 0.25)  # phi by square roots only
+    k = for_arrays(a) if per_dim and sqrt_power else None
+    if k is None:
+        return _reference["ged.pair_term"](a, phi, per_dim, need_grad)
+    n_samples, batch, n_dim = a.shape
+    scale = 2.0 / (n_samples * (n_samples - 1))
+    flat = a.reshape(n_samples, batch * n_dim)
+    sums = np.empty(batch * n_dim, dtype=np.float32)  # phi summed over the pairs, per (state, dimension)
+    grad = np.empty_like(flat) if need_grad else _EMPTY
+    block = np.empty((n_samples - 1, flat.shape[1]), dtype=np.float32) if need_grad else _EMPTY
+    k.power_pairs(flat, phi.k == 0.25, _f32(EPS), _f32(phi.k), _f32(2.0 * scale), need_grad, sums, grad, block)
+    value = scale * sums.reshape(batch, n_dim).sum(axis=-1)
+    return value, grad.reshape(a.shape) if need_grad else None
+
+
+# the primitives whose compiled loop pays for itself (docs/performance.md has the measurements)
+PRIMITIVES = {"nn": ("bias_relu", "relu_backward_rows", "adam_update", "polyak_array"), "ged": ("pair_term",)}
+
+
+def install() -> None:
+    """Put the dispatchers in place of the NumPy primitives of ``nn`` and ``ged`` (once)."""
+    from . import ged, nn
+
+    for module in (nn, ged):
+        short = module.__name__.rsplit(".", 1)[-1]
+        for name in PRIMITIVES[short]:
+            key = f"{short}.{name}"
+            if key not in _reference:
+                _reference[key] = getattr(module, name)
+                setattr(module, name, globals()[name])
+
+
+# ---------------------------------------------------------------------------
 # The kernels, as plain Python loops (numba compiles them). Arrays are C-contiguous
 # float32; the scalars are float32 too, so that no operation is done in float64.
 
 
-def _adam(p, g, m, v, c1, c2, step_size, eps_hat):
-    """nn.Adam.step on flat (P,) arrays: c1 = 1 - beta1, c2 = 1 - beta2, bias corrections folded."""
+def _adam(p, g, m, v, beta1, c1, beta2, c2, bc1, bc2, lr, eps):
+    """nn.adam_update on flat (P,) arrays: c1 = 1 - beta1, c2 = 1 - beta2, bc1 = 1 - beta1^t,
+    bc2 = 1 - beta2^t; each line the NumPy formula for one element."""
     for i in range(p.size):
         gi = g[i]
-        mi = m[i] + (gi - m[i]) * c1
-        vi = v[i] + (gi * gi - v[i]) * c2
+        mi = beta1 * m[i] + c1 * gi
+        vi = beta2 * v[i] + c2 * gi * gi
         m[i] = mi
         v[i] = vi
-        p[i] -= (mi / (np.sqrt(vi) + eps_hat)) * step_size
+        p[i] -= lr * (mi / bc1) / (np.sqrt(vi / bc2) + eps)
 
 
 def _bias_relu(y, b):
@@ -136,13 +210,6 @@ def _bias_relu(y, b):
                 y[e, r, c] = 0.0 if t < 0 else t
 
 
-def _relu_backward(h, d):
-    """d *= (h > 0) in place, on flat arrays of equal size."""
-    for i in range(d.size):
-        if not h[i] > 0:
-            d[i] *= 0.0  # not "= 0": a NaN stays NaN and -x gives -0, as in the NumPy product
-
-
 def _relu_backward_rows(h, rows, d):
     """d *= (h[rows] > 0) in place, without gathering h[rows]; h (R, C), rows (S,), d (S, C)."""
     for s in range(rows.size):
@@ -152,20 +219,10 @@ def _relu_backward_rows(h, rows, d):
                 d[s, c] *= 0.0
 
 
-def _outer_relu_rows(dy, w, h, rows, out):
-    """out = (dy w^T) * (h[rows] > 0): dy (S,), w (C,), h (R, C), rows (S,), out (S, C).
-    The input gradient of a one-output layer through the ReLU below it."""
-    for s in range(rows.size):
-        r, g = rows[s], dy[s]
-        for c in range(w.size):
-            v = g * w[c]
-            out[s, c] = v if h[r, c] > 0 else v * 0.0
-
-
-def _polyak(t, p, keep):
-    """t = (t - p) * keep + p in place (keep = 1 - tau), on flat arrays."""
+def _polyak(t, p, tau, keep):
+    """nn.polyak_array on flat arrays: t = tau p + keep t in place (keep = 1 - tau)."""
     for i in range(t.size):
-        t[i] = (t[i] - p[i]) * keep + p[i]
+        t[i] = tau * p[i] + keep * t[i]
 
 
 def _power_pairs(a, quarter, eps, k, factor, need_grad, sums, grad, block):
@@ -205,27 +262,3 @@ def _power_pairs(a, quarter, eps, k, factor, need_grad, sums, grad, block):
         for i in range(n):
             for c in range(m):
                 grad[i, c] *= factor
-
-
-def _quarter_uniform(a, clip, weight, need_grad, sums, grad):
-    """The uniform term of ged.regularizer_value_and_grad for power-0.25, per dimension.
-
-    a (N, M) clipped to +-clip; m(x) = ((1+x)^1.5 + (1-x)^1.5) / 3 summed over the N
-    samples into sums (M,); grad (N, M) += weight * m'(x), m'(x) = ((1+x)^0.5 - (1-x)^0.5) / 2.
-    """
-    one, half, three = np.float32(1.0), np.float32(0.5), np.float32(3.0)
-    n, m = a.shape
-    for c in range(m):
-        sums[c] = 0.0
-    for i in range(n):
-        for c in range(m):
-            x = a[i, c]
-            if x < -clip:  # as np.clip, which keeps a NaN
-                x = -clip
-            elif x > clip:
-                x = clip
-            plus, minus = one + x, one - x
-            root_plus, root_minus = np.sqrt(plus), np.sqrt(minus)
-            sums[c] += (plus * root_plus + minus * root_minus) / three
-            if need_grad:
-                grad[i, c] += weight * (half * (root_plus - root_minus))

@@ -270,7 +270,7 @@ def test_update_runs_for_every_valid_combination(policy, reg):
 
 def test_fixed_alpha_never_moves_log_alpha():
     agent = make_agent(0, alpha="0.3")
-    assert agent.target is None
+    assert agent.alpha_target is None
     batch = make_batch(1, batch=6)
     rng = np.random.default_rng(0)
     for _ in range(4):
@@ -300,7 +300,7 @@ def test_reg_none_has_alpha_zero(alpha):
 ])
 def test_automatic_alpha_moves_towards_the_target(policy, reg, target_std, direction):
     agent = make_agent(0, policy=policy, reg=reg, target_std=target_std, n=3, lr=1e-3)
-    assert agent.target == pytest.approx(ged.target_value(agent.config.phi, ACT_DIM, target_std, reg=reg))
+    assert agent.alpha_target == pytest.approx(ged.target_value(agent.config.phi, ACT_DIM, target_std, reg=reg))
     batch = make_batch(1, batch=6)
     params_before = {k: v.copy() for k, v in agent.actor_params.items()}
     m = agent.update(batch, np.random.default_rng(5))
@@ -309,7 +309,7 @@ def test_automatic_alpha_moves_towards_the_target(policy, reg, target_std, direc
     a, _ = agent.actor.sample(params_before, batch.obs, 3, np.random.default_rng(5))
     f_mean = float(np.mean(regularizer_ref(agent, batch.obs, a)))
     assert m["regularizer"] == pytest.approx(f_mean, rel=1e-10)
-    gap = f_mean - agent.target
+    gap = f_mean - agent.alpha_target
     assert np.sign(-gap) == direction
     # Adam's first step on d(log_alpha * gap)/d(log_alpha) = gap moves by lr * gap / (|gap| + eps)
     log_alpha = agent.log_alpha["log_alpha"][0]
@@ -328,18 +328,18 @@ def test_automatic_alpha_moves_towards_the_target(policy, reg, target_std, direc
 def test_automatic_alpha_follows_an_explicit_target():
     agent = make_agent(0, reg="ged")
     batch = make_batch(1, batch=6)
-    agent.target = 10.0  # far above any F (F <= 0 in expectation): alpha must grow
+    agent.alpha_target = 10.0  # far above any F (F <= 0 in expectation): alpha must grow
     agent.update(batch, np.random.default_rng(0))
     up = agent.log_alpha["log_alpha"][0]
     assert up > 0
-    agent.target = -100.0  # far below: alpha must shrink
+    agent.alpha_target = -100.0  # far below: alpha must shrink
     agent.update(batch, np.random.default_rng(0))
     assert agent.log_alpha["log_alpha"][0] < up
 
 
 def test_entropy_target_is_minus_action_dim():
     agent = make_agent(0, policy="sg", reg="entropy")
-    assert agent.target == -ACT_DIM
+    assert agent.alpha_target == -ACT_DIM
 
 
 def test_polyak_after_one_update():
@@ -452,7 +452,7 @@ def test_joint_makes_the_agent_use_the_joint_regularizer_and_its_target():
     np.testing.assert_array_equal(values, ref_v)
     np.testing.assert_array_equal(grads, ref_g)
     assert not np.allclose(values, per_dim.regularizer(a, None)[0])
-    assert agent.target == ged.joint_target_value("power-0.25", ACT_DIM, 0.09) != per_dim.target
+    assert agent.alpha_target == ged.joint_target_value("power-0.25", ACT_DIM, 0.09) != per_dim.alpha_target
     # an update draws the Monte Carlo uniforms from the run's Generator: same seed, same update
     batch = make_batch(2, batch=5, dtype=np.float32)
     twin = make_agent(0, joint=True, joint_samples=5, n=3)
@@ -465,7 +465,7 @@ def test_the_joint_target_is_the_per_dimension_one_in_one_dimension():
         for phi in ("power-0.25", "log", "power-0.5"):
             assert ged.joint_target_value(phi, 1, reg=reg) == pytest.approx(ged.target_value(phi, 1, reg=reg),
                                                                             abs=2e-3)
-    assert make_agent(0, reg="gmd", joint=True).target == ged.joint_target_value("power-0.5", ACT_DIM, reg="gmd")
+    assert make_agent(0, reg="gmd", joint=True).alpha_target == ged.joint_target_value("power-0.5", ACT_DIM, reg="gmd")
 
 
 def test_atoms_and_noise_dim_reach_the_actor():

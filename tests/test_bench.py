@@ -13,13 +13,11 @@ def test_the_traced_matmuls_are_those_of_one_update():
     B, N, m, n, h, atoms = 16, 2, 3, 1, 8, 32
     actor_fwd = 2 * B * (m * h + h * h + h * n * atoms)
     critic_fwd = lambda rows: 2 * 2 * rows * ((m + n) * h + h * h + h * 1)  # noqa: E731  (both members)
-    # dW2, dW1, dx1, dW0 (no input gradient), and the biases' row sums (a ones-vector matmul each)
-    critic_bwd = 2 * 2 * B * (h * 1 + h * h + h * h + (m + n) * h) + 2 * 2 * B * (1 + h + h)
-    selected_dx = 2 * N * B * (h * h + h * (m + n))  # one member per row; the 1-output layer is a broadcast
-    # dW and db of every layer, dx of all but the first (no gradient w.r.t. the observations); the
-    # output layer's db is not seen: its gradient leaves np.bincount as a plain array, so neither
-    # operand of that matmul is traced (2 B n K flops, under 1% of the update)
-    actor_bwd = 2 * B * (2 * h * n * atoms + 2 * h * h + h * m) + 2 * B * (h + h)
+    # dW2, dx2, dW1, dx1, dW0 (no input gradient); the biases' gradients are row sums, not matmuls
+    critic_bwd = 2 * 2 * B * (h * 1 + h * 1 + h * h + h * h + (m + n) * h)
+    selected_dx = 2 * N * B * (h * 1 + h * h + h * (m + n))  # one member per row
+    # dW of every layer, dx of all but the first (no gradient w.r.t. the observations)
+    actor_bwd = 2 * B * (2 * h * n * atoms + 2 * h * h + h * m)
     expected = (2 * actor_fwd + critic_fwd(N * B) + critic_fwd(B) + critic_bwd + critic_fwd(N * B)
                 + selected_dx + actor_bwd)
     log = bench.trace_matmuls(TINY, m, n)

@@ -12,8 +12,7 @@ from aced_cli import bench, checkpoint, ged, kernels, nn
 from aced_cli.config import TrainConfig
 
 needs_numba = pytest.mark.skipif(not kernels.available(), reason="numba is not installed (aced-cli[fast])")
-KERNELS = ("adam", "bias_relu", "relu_backward", "relu_backward_rows", "outer_relu_rows", "polyak", "power_pairs",
-           "quarter_uniform")
+KERNELS = ("adam", "bias_relu", "relu_backward_rows", "polyak", "power_pairs")
 
 
 @pytest.fixture
@@ -73,44 +72,36 @@ def test_bias_relu_matches_numpy(calls, shape):
 
 
 @needs_numba
-def test_relu_backward_matches_numpy(calls):
-    rng = np.random.default_rng(1)
-    h, d = awkward(rng, (2, 41, 23)), awkward(rng, (2, 41, 23))
-    fused, ref = both(nn.relu_backward, h, d)
-    assert calls["relu_backward"] == 1
-    assert_same_bits(fused, ref)
-    assert np.isnan(fused[1]).any() and (np.signbit(fused[1]) & (fused[1] == 0)).any()  # the cases were there
-
-
-@needs_numba
 def test_relu_backward_of_selected_rows_matches_numpy(calls):
     rng = np.random.default_rng(2)
     h = awkward(rng, (50, 17))
     rows = np.flatnonzero(rng.random(50) < 0.4)
     d = awkward(rng, (rows.size, 17))
-    fused, ref = both(lambda h_, d_: nn._relu_backward_rows(h_, rows, d_), h, d)
+    fused, ref = both(lambda h_, d_: nn.relu_backward_rows(h_, rows, d_), h, d)
     assert calls["relu_backward_rows"] == 1
     assert_same_bits(fused, ref)
 
 
 @needs_numba
 @pytest.mark.parametrize("selected", [False, True], ids=["all rows", "selected rows"])
-def test_one_output_layer_backward_through_the_relu_matches_numpy(calls, selected):
-    """dy W^T masked by the ReLU below, for a critic's last layer: a stacked pair, or one member's rows."""
+def test_one_output_ensemble_backward_matches_numpy(calls, selected):
+    """A critic pair's backward (all rows) and its per-member input gradient (selected rows)."""
     rng = np.random.default_rng(8)
-    h = awkward(rng, (2, 40, 21))
-    if selected:
-        rows = np.flatnonzero(rng.random(40) < 0.5)
-        dy, W, h = awkward(rng, (rows.size, 1)), awkward(rng, (21, 1)), h[1]
-        fn = lambda dy_, W_, h_: out.append(nn._times_transpose_relu(dy_, W_, h_, rows))  # noqa: E731
-    else:
-        dy, W = awkward(rng, (2, 40, 1)), awkward(rng, (2, 21, 1))
-        fn = lambda dy_, W_, h_: out.append(nn._times_transpose_relu(dy_, W_, h_))  # noqa: E731
+    params = nn.init_mlp(rng, (7, 21, 13, 1), ensemble=2)
+    x = awkward(rng, (40, 7))
+    member = (rng.random(40) < 0.5).astype(np.intp)
     out = []
-    both(fn, dy, W, h)
-    assert calls["outer_relu_rows"] == (1 if selected else 2)
-    assert out[0].shape == out[1].shape == ((rows.size, 21) if selected else (2, 40, 21))
-    assert_same_bits([out[0]], [out[1]])
+    for on in (True, False):
+        with kernels.use(on), np.errstate(all="ignore"):
+            y, cache = nn.forward(params, x)
+            dy = awkward(np.random.default_rng(9), (40, 1))
+            if selected:
+                out.append([y, nn.backward_input_selected(params, cache, member, dy)])
+            else:
+                dx, grads = nn.backward(params, cache, np.stack([dy, dy]))
+                out.append([y, dx, *grads.values()])
+    assert calls["bias_relu"] == 2 and calls["relu_backward_rows"] == (4 if selected else 0)
+    assert_same_bits(*out)
 
 
 @needs_numba
@@ -169,7 +160,7 @@ def test_whole_updates_are_bit_identical_with_and_without_the_kernels(calls, ove
     assert fused.keys() == ref.keys()
     assert_same_bits([fused[k] for k in sorted(fused)], [ref[k] for k in sorted(ref)])
     no_ged = overrides.get("reg") == "entropy"  # SAC has no GED regularizer
-    assert all(calls[name] > 0 for name in KERNELS if not (no_ged and name in ("power_pairs", "quarter_uniform")))
+    assert all(calls[name] > 0 for name in KERNELS if not (no_ged and name == "power_pairs"))
 
 
 @needs_numba
@@ -187,7 +178,7 @@ def test_the_power_pair_term_matches_numpy(calls, n_samples, phi, need_grad):
     for on in (True, False):
         with kernels.use(on), np.errstate(invalid="ignore"):
             out.append(ged.regularizer_value_and_grad(a, phi, need_grad=need_grad, dtype=np.float32))
-    assert calls["power_pairs"] == 1 and calls["quarter_uniform"] == (phi == "power-0.25")
+    assert calls["power_pairs"] == 1
     assert np.isnan(out[1][0][8]) and np.isfinite(out[1][0][9:]).all()
     assert_same_bits([out[0][0]], [out[1][0]])
     if need_grad:
@@ -202,19 +193,21 @@ def test_the_power_pair_term_matches_numpy(calls, n_samples, phi, need_grad):
 def test_other_pair_terms_take_the_numpy_path(calls, phi, per_dim, dtype):
     a = np.tanh(np.random.default_rng(10).standard_normal((4, 8, 2)))
     ged.regularizer_value_and_grad(a, phi, per_dim=per_dim, rng=np.random.default_rng(0), dtype=dtype)
-    assert calls["power_pairs"] == calls["quarter_uniform"] == 0
+    assert calls["power_pairs"] == 0
 
 
 @needs_numba
 def test_other_arrays_take_the_numpy_path(calls):
     """float64 and non-contiguous arrays are left to NumPy, with the same results as with the kernels off."""
     rng = np.random.default_rng(7)
-    h64, d64 = rng.standard_normal((2, 6, 5)), rng.standard_normal((2, 6, 5))
+    y64, b64 = rng.standard_normal((2, 6, 5)), rng.standard_normal((2, 1, 5))
     h_t = rng.standard_normal((5, 6)).astype(np.float32).T  # a transposed view
-    d_t = rng.standard_normal((6, 5)).astype(np.float32)
+    rows = np.array([0, 2, 5], dtype=np.intp)
+    d = rng.standard_normal((3, 5)).astype(np.float32)
     y_t = rng.standard_normal((5, 6)).astype(np.float32).T
     b = rng.standard_normal(5).astype(np.float32)
-    for fn, arrays in ((nn.relu_backward, (h64, d64)), (nn.relu_backward, (h_t, d_t)), (nn.bias_relu, (y_t, b))):
+    for fn, arrays in ((nn.bias_relu, (y64, b64)), (lambda h_, d_: nn.relu_backward_rows(h_, rows, d_), (h_t, d)),
+                       (nn.bias_relu, (y_t, b))):
         on, off = [], []
         for out, flag in ((on, True), (off, False)):
             copies = [np.array(a, order="K") if a.flags.c_contiguous else a.copy(order="F") for a in arrays]
