@@ -116,7 +116,7 @@ class Agent:
         alpha = self.alpha
         # 0. N reparameterized actions per state at s and at s', and F^(s) with its gradient
         (a_pi, pi_cache), next_sample = self.actor.sample_blocks(
-            self.actor_params, (batch.obs, batch.next_obs), self.config.n, rng)
+            self.actor_params, (batch.obs, batch.next_obs), self.config.n_samples, rng)
         f_s, df_da, df_dlogp = self.regularizer(a_pi, pi_cache, rng=rng)
         q_loss, q = self.critic_step(batch, alpha, rng, next_sample)
         actor_loss, extra = self.actor_step(batch.obs, a_pi, pi_cache, f_s, df_da, df_dlogp, alpha, diagnostics)
@@ -160,7 +160,7 @@ class Agent:
         bootstrap: at a time-limit truncation s' is the true last observation.
         """
         if next_sample is None:
-            next_sample = self.actor.sample(self.actor_params, batch.next_obs, self.config.n, rng)
+            next_sample = self.actor.sample(self.actor_params, batch.next_obs, self.config.n_samples, rng)
         a_next, next_cache = next_sample
         f_next = self.regularizer(a_next, next_cache, need_grad=False, rng=rng)[0] if alpha else 0.0
         q_next, _ = self._q_samples(self.qf_target_params, batch.next_obs, a_next[: self.config.q_samples])

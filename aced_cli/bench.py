@@ -24,8 +24,8 @@ from .runtime import get_blas_threads, process_settings
 # (label, overrides of the paper's settings): the Table 4 analogue and the other architectures
 VARIANTS = [
     ("ACED sg N=2", dict(policy="sg")),
-    ("ACED sg N=32", dict(policy="sg", n=32)),
-    ("ACED sg N=32 --n-q 2", dict(policy="sg", n=32, n_q=2)),
+    ("ACED sg N=32", dict(policy="sg", n_samples=32)),
+    ("ACED sg N=32 --n-q 2", dict(policy="sg", n_samples=32, n_q=2)),
     ("ACED nf N=2", dict(policy="nf")),
     ("ACED dm N=2 (default)", dict(policy="dm")),
     ("ACED nn N=2", dict(policy="nn")),

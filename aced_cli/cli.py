@@ -12,7 +12,7 @@ from typing import Optional
 
 import typer
 
-from .config import DEFAULTS, help_of
+from .config import DEFAULTS, flag_of, help_of
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="ACED: actor-critic with generalized energy distance (NeurIPS 2020), in pure NumPy.")
@@ -23,7 +23,8 @@ class UserError(Exception):
 
 
 def _opt(name: str, **kw):
-    return typer.Option(getattr(DEFAULTS, name), help=help_of(name), **kw)
+    """The option of a TrainConfig setting: its default, its flag and its help."""
+    return typer.Option(getattr(DEFAULTS, name), flag_of(name), help=help_of(name), **kw)
 
 
 def _on_command_line(ctx, name: str) -> bool:
@@ -52,7 +53,7 @@ def train(
     joint_samples: int = _opt("joint_samples"),
     atoms: int = _opt("atoms"),
     noise_dim: int = _opt("noise_dim"),
-    n: int = _opt("n"),
+    n_samples: int = _opt("n_samples"),
     n_q: int = _opt("n_q"),
     alpha: str = _opt("alpha"),
     target_std: float = _opt("target_std"),
@@ -87,7 +88,7 @@ def train(
         # (compared by name: Typer ships its own copy of Click's ParameterSource)
         given = [name for name in ctx.params if name not in allowed and _on_command_line(ctx, name)]
         if given:
-            flags = ", ".join("--" + g.replace("_", "-") for g in given)
+            flags = ", ".join(flag_of(g) for g in given)
             raise UserError(f"--resume continues a run with its own settings; only --steps, --threads and "
                             f"--quiet may go with it, not {flags}")
         # the process settings (BLAS threads, allocator, flush-to-zero) are the command's, not the library's
@@ -96,7 +97,7 @@ def train(
                        threads=threads or None)
         return
     config = TrainConfig(env=env, policy=policy, reg=reg, phi=phi, joint=joint, joint_samples=joint_samples,
-                         atoms=atoms, noise_dim=noise_dim, n=n, n_q=n_q, alpha=alpha.strip().lower(),
+                         atoms=atoms, noise_dim=noise_dim, n_samples=n_samples, n_q=n_q, alpha=alpha.strip().lower(),
                          target_std=target_std, steps=steps, seed=seed, learning_starts=learning_starts,
                          batch_size=batch_size, hidden=_parse_hidden(hidden), lr=lr, buffer_size=buffer_size,
                          gamma=gamma, tau=tau, eval_every=eval_every, eval_episodes=eval_episodes,
@@ -458,7 +459,7 @@ def info(run: Path = typer.Argument(..., help="a run folder")):
     if (run / "best.npz").exists():
         table.add_row("evaluate", f"aced eval {run / 'best.npz'}")
     defaults = DEFAULTS.to_dict()
-    changed = [f"--{k.replace('_', '-')} {format_value(v)}" for k, v in r.config.to_dict().items()
+    changed = [f"{flag_of(k)} {format_value(v)}" for k, v in r.config.to_dict().items()
                if k not in ("env", "seed", "steps", "threads") and v != defaults[k]]
     table.add_row("settings", " ".join(changed) if changed else "the defaults")
     console.print(table)

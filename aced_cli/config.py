@@ -30,7 +30,7 @@ class TrainConfig:
     joint_samples: int = _f(16, "with --joint: uniform draws per state of its Monte Carlo uniform term")
     atoms: int = _f(32, "atoms per action dimension of the dm policy")
     noise_dim: int = _f(0, "noise dimension of the gm policy (0: the action dimension)")
-    n: int = _f(2, "actions sampled per state for the regularizer and the Q averages (N >= 2)")
+    n_samples: int = _f(2, "actions sampled per state for the regularizer and the Q averages (N >= 2)")
     n_q: int = _f(0, "of the N samples, how many the critics score in the actor objective and the target "
                    "(0: all N, the paper's choice); fewer is also unbiased and cheaper, the regularizer always uses all N")
     alpha: str = _f("auto", "regularization weight: 'auto' (tuned towards the target) or a number >= 0")
@@ -52,7 +52,7 @@ class TrainConfig:
     @property
     def q_samples(self) -> int:
         """How many of the N samples per state the critics score."""
-        return self.n_q or self.n
+        return self.n_q or self.n_samples
 
     @property
     def actor_options(self) -> dict:
@@ -71,11 +71,23 @@ class TrainConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> "TrainConfig":
+        """The settings of a config.json or a checkpoint, older ones (``RENAMED``) included."""
         known = {f.name for f in dataclasses.fields(cls)}
+        d = {RENAMED.get(k, k): v for k, v in d.items()}
         d = {k: v for k, v in d.items() if k in known}
         if "hidden" in d:
             d["hidden"] = tuple(int(h) for h in d["hidden"])
         return cls(**d)
+
+
+# settings whose command-line flag is not their name: the sample count N is --n, as in the paper
+FLAGS = {"n_samples": "n"}
+RENAMED = {"n": "n_samples"}  # old name -> new, for run folders and checkpoints written before
+
+
+def flag_of(name: str) -> str:
+    """The ``aced train`` flag of a setting: ``n_samples`` -> ``--n``, ``target_std`` -> ``--target-std``."""
+    return "--" + FLAGS.get(name, name).replace("_", "-")
 
 
 def help_of(name: str) -> str:
@@ -111,12 +123,13 @@ def validate(config: TrainConfig) -> None:
             ged.get_phi(config.phi)
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
-    if config.n < 2 and config.reg in ("ged", "internal", "gmd"):
-        raise ConfigError(f"--n must be at least 2 (the regularizer needs a pair of samples per state), got {config.n}")
-    if config.n < 1:
-        raise ConfigError(f"--n must be at least 1, got {config.n}")
-    if not 0 <= config.n_q <= config.n:
-        raise ConfigError(f"--n-q must be between 1 and --n ({config.n}), or 0 for all N; got {config.n_q}")
+    if config.n_samples < 2 and config.reg in ("ged", "internal", "gmd"):
+        raise ConfigError(f"--n must be at least 2 (the regularizer needs a pair of samples per state), "
+                          f"got {config.n_samples}")
+    if config.n_samples < 1:
+        raise ConfigError(f"--n must be at least 1, got {config.n_samples}")
+    if not 0 <= config.n_q <= config.n_samples:
+        raise ConfigError(f"--n-q must be between 1 and --n ({config.n_samples}), or 0 for all N; got {config.n_q}")
     if config.alpha != "auto":
         try:
             value = float(config.alpha)
@@ -130,7 +143,7 @@ def validate(config: TrainConfig) -> None:
                 "eval_episodes": config.eval_episodes}
     for name, value in positive.items():
         if value < 1:
-            raise ConfigError(f"--{name.replace('_', '-')} must be at least 1, got {value}")
+            raise ConfigError(f"{flag_of(name)} must be at least 1, got {value}")
     if not config.hidden or any(h < 1 for h in config.hidden):
         raise ConfigError(f"--hidden must list positive layer widths, got {config.hidden}")
     if config.learning_starts < 0 or config.learning_starts > config.steps:
@@ -139,7 +152,7 @@ def validate(config: TrainConfig) -> None:
         raise ConfigError(f"--eval-every must be >= 0 (0 turns evaluation off), got {config.eval_every}")
     for name in ("lr", "target_std"):
         if not getattr(config, name) > 0:
-            raise ConfigError(f"--{name.replace('_', '-')} must be > 0, got {getattr(config, name)}")
+            raise ConfigError(f"{flag_of(name)} must be > 0, got {getattr(config, name)}")
     if not 0 <= config.gamma < 1:
         raise ConfigError(f"--gamma must be in [0, 1), got {config.gamma}")
     if not 0 < config.tau <= 1:

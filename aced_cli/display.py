@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import time
 
-from .config import TrainConfig
+from .config import TrainConfig, flag_of
 
 
 class Reporter:
@@ -73,7 +73,7 @@ def settings_table(config: TrainConfig, extra: dict | None = None):
     table.add_column("meaning", style="dim")
     for name, value in config.to_dict().items():
         shown = ",".join(map(str, value)) if isinstance(value, list) else str(value)
-        table.add_row(name.replace("_", "-"), shown, help_of(name))
+        table.add_row(flag_of(name)[2:], shown, help_of(name))
     for name, value in (extra or {}).items():
         table.add_row(name, str(value), "")
     return table

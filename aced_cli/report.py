@@ -259,7 +259,9 @@ def notes(report: Report) -> list[str]:
     if report.shared:
         from .variants import format_value
 
-        out.append("every run: " + ", ".join(f"--{k.replace('_', '-')} {format_value(v)}"
+        from .config import flag_of
+
+        out.append("every run: " + ", ".join(f"{flag_of(k)} {format_value(v)}"
                                              for k, v in report.shared.items()) + " (not the defaults).")
     marks = "".join(g.marks for g in report.groups)
     if "†" in marks:

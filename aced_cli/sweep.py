@@ -22,7 +22,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .config import TrainConfig
+from .config import RENAMED, TrainConfig, flag_of
 from .runs import RunFolderError, algorithmic_settings, checkpoint_step, read_config, read_progress
 from .variants import Variant, as_flags, format_value
 
@@ -87,7 +87,7 @@ def plan(out: Path, envs: list[str], variants: list[Variant], seeds: list[int], 
         clash = {k: (common[k], val) for k, val in v.overrides.items() if k in common and common[k] != val}
         if clash:
             k, (given, own) = next(iter(clash.items()))
-            raise SweepError(f"--{k.replace('_', '-')} {format_value(given)} contradicts variant '{v.name}' "
+            raise SweepError(f"{flag_of(k)} {format_value(given)} contradicts variant '{v.name}' "
                              f"(which sets {format_value(own)}); write the variant inline instead")
     # seed-major: a sweep stopped early holds every env and variant for its first seeds
     for seed in seeds:
@@ -352,7 +352,7 @@ def known_variants(out: Path) -> list[Variant]:
     """The variants recorded in a sweep folder's sweep.json ([] without one)."""
     try:
         data = json.loads((Path(out) / "sweep.json").read_text())
-        return [Variant(name, {k: tuple(x) if isinstance(x, list) else x for k, x in o.items()})
+        return [Variant(name, {RENAMED.get(k, k): tuple(x) if isinstance(x, list) else x for k, x in o.items()})
                 for name, o in data.get("variants", {}).items()]
     except (OSError, json.JSONDecodeError, AttributeError, TypeError):
         return []

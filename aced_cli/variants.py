@@ -12,7 +12,7 @@ import re
 import shlex
 from dataclasses import dataclass
 
-from .config import DEFAULTS, TrainConfig
+from .config import DEFAULTS, TrainConfig, flag_of
 
 
 @dataclass(frozen=True)
@@ -34,9 +34,9 @@ PRESETS = {v.name: v for v in (
     Variant("dm-log", {"phi": "log"}, "Dirac mixture, log (Table 3)"),
     Variant("sg-power-0.25", {"policy": "sg"}, "squashed Gaussian, power-0.25 (Table 3)"),
     Variant("sg-log", {"policy": "sg", "phi": "log"}, "squashed Gaussian, log (Table 3)"),
-    Variant("sac", {"reg": "entropy", "policy": "sg", "n": 1}, "SAC: entropy, squashed Gaussian, one sample per state"),
+    Variant("sac", {"reg": "entropy", "policy": "sg", "n_samples": 1}, "SAC: entropy, squashed Gaussian, one sample per state"),
     Variant("nf", {"policy": "nf"}, "ACED-NF: normalizing flow, power-0.25 (Table 4)"),
-    Variant("sac-nf", {"reg": "entropy", "policy": "nf", "n": 1}, "SAC-NF: entropy, normalizing flow (Table 4)"),
+    Variant("sac-nf", {"reg": "entropy", "policy": "nf", "n_samples": 1}, "SAC-NF: entropy, normalizing flow (Table 4)"),
 )}
 GROUPS = {"table3": ("dm-log", "sg-log", "dm-power-0.25", "sg-power-0.25", "sac")}
 
@@ -50,10 +50,10 @@ class VariantError(ValueError):
 
 
 def as_flags(settings: dict) -> list[str]:
-    """Settings as ``aced train`` arguments: ``{"n": 32, "joint": True}`` -> ``["--n", "32", "--joint"]``."""
+    """Settings as ``aced train`` arguments: ``{"n_samples": 32, "joint": True}`` -> ``["--n", "32", "--joint"]``."""
     out = []
     for k, v in settings.items():
-        flag = f"--{k.replace('_', '-')}"
+        flag = flag_of(k)
         if isinstance(v, bool):
             out += [flag] if v else []
         else:
@@ -81,16 +81,16 @@ def _convert(name: str, text: str):
             return float(text)
     except ValueError:
         kind = "comma-separated integers" if isinstance(default, tuple) else type(default).__name__
-        raise VariantError(f"--{name.replace('_', '-')} takes {kind}, got '{text}'") from None
+        raise VariantError(f"{flag_of(name)} takes {kind}, got '{text}'") from None
     return text.strip().lower() if name in ("alpha",) else text
 
 
 def parse_train_flags(args: list[str] | str, where: str = "") -> dict:
-    """``["--phi", "log", "--n=32"]`` (or one string) as settings ``{"phi": "log", "n": 32}``."""
+    """``["--phi", "log", "--n=32"]`` (or one string) as settings ``{"phi": "log", "n_samples": 32}``."""
     if isinstance(args, str):
         args = shlex.split(args)
     fields = [f.name for f in dataclasses.fields(TrainConfig) if f.name not in GRID_FIELDS]
-    known = {name.replace("_", "-"): name for name in fields}
+    known = {flag_of(name)[2:]: name for name in fields}
     settings, i = {}, 0
     at = f" in {where}" if where else ""
     while i < len(args):
@@ -177,4 +177,4 @@ def label(config: TrainConfig, known: list[Variant] | None = None, ignore: tuple
         d = {k: val for k, val in mine.items() if ref[k] != val}
         if diff is None or len(d) < len(diff):
             best, diff = v, d
-    return best.name + " " + " ".join(f"{k.replace('_', '-')}={format_value(v)}" for k, v in diff.items())
+    return best.name + " " + " ".join(f"{flag_of(k)[2:]}={format_value(v)}" for k, v in diff.items())

@@ -162,7 +162,7 @@ def actor_objective(agent, obs, n_samples, seed):
 
 @pytest.mark.parametrize("policy,reg", ACTOR_CASES)
 def test_actor_loss_and_grads_match_finite_differences(policy, reg):
-    agent = make_agent(1, policy=policy, reg=reg, n=3)
+    agent = make_agent(1, policy=policy, reg=reg, n_samples=3)
     obs = np.random.default_rng(5).normal(size=(2, OBS_DIM))
     objective = lambda: actor_objective(agent, obs, 3, 42)  # noqa: E731
 
@@ -184,7 +184,7 @@ def test_actor_loss_and_grads_match_finite_differences(policy, reg):
 @pytest.mark.parametrize("policy,reg", [("dm", "ged"), ("sg", "entropy"), ("gm", "ged")])
 def test_n_q_scores_a_subset_of_the_samples(policy, reg):
     """--n-q 2 of N = 4: the critics see the first 2 samples, the regularizer all 4."""
-    agent = make_agent(4, policy=policy, reg=reg, n=4, n_q=2)
+    agent = make_agent(4, policy=policy, reg=reg, n_samples=4, n_q=2)
     obs = np.random.default_rng(6).normal(size=(3, OBS_DIM))
     objective = lambda: actor_objective(agent, obs, 4, 9)  # noqa: E731
 
@@ -204,7 +204,7 @@ def test_n_q_scores_a_subset_of_the_samples(policy, reg):
 
 def test_actor_regularizer_gradient_is_weighted_by_alpha():
     """Only the alpha F^ part differs between two alphas: grads(a1) - grads(a2) is (a1 - a2) dF-part."""
-    agent = make_agent(2, policy="gm", reg="ged", n=3)
+    agent = make_agent(2, policy="gm", reg="ged", n_samples=3)
     obs = np.random.default_rng(1).normal(size=(2, OBS_DIM))
     a_pi, cache = agent.actor.sample(agent.actor_params, obs, 3, np.random.default_rng(0))
     f, dfa, dfl = agent.regularizer(a_pi, cache)
@@ -225,7 +225,7 @@ def test_actor_regularizer_gradient_is_weighted_by_alpha():
 @pytest.mark.parametrize("policy,reg", [("dm", "ged"), ("gm", "gmd"), ("sg", "entropy"), ("nn", "none")])
 @pytest.mark.parametrize("alpha", [ALPHA, 0.0])
 def test_critic_target_stops_only_at_termination(policy, reg, alpha):
-    agent = make_agent(3, policy=policy, reg=reg, n=3, gamma=0.9)
+    agent = make_agent(3, policy=policy, reg=reg, n_samples=3, gamma=0.9)
     # make the targets differ from the online critics, so using the wrong ones is seen
     noise = np.random.default_rng(8)
     for v in agent.qf_target_params.values():
@@ -299,7 +299,7 @@ def test_reg_none_has_alpha_zero(alpha):
     ("gm", "gmd", 1.0, +1),
 ])
 def test_automatic_alpha_moves_towards_the_target(policy, reg, target_std, direction):
-    agent = make_agent(0, policy=policy, reg=reg, target_std=target_std, n=3, lr=1e-3)
+    agent = make_agent(0, policy=policy, reg=reg, target_std=target_std, n_samples=3, lr=1e-3)
     assert agent.alpha_target == pytest.approx(ged.target_value(agent.config.phi, ACT_DIM, target_std, reg=reg))
     batch = make_batch(1, batch=6)
     params_before = {k: v.copy() for k, v in agent.actor_params.items()}
@@ -443,8 +443,8 @@ def test_load_state_dict_rejects_other_networks():
 
 
 def test_joint_makes_the_agent_use_the_joint_regularizer_and_its_target():
-    agent = make_agent(0, joint=True, joint_samples=5, n=3)
-    per_dim = make_agent(0, n=3)
+    agent = make_agent(0, joint=True, joint_samples=5, n_samples=3)
+    per_dim = make_agent(0, n_samples=3)
     a = np.random.default_rng(1).uniform(-0.9, 0.9, size=(3, 4, ACT_DIM))
     values, grads, _ = agent.regularizer(a, None, rng=np.random.default_rng(7))
     ref_v, ref_g = ged.regularizer_value_and_grad(a, "power-0.25", per_dim=False, n_uniform=5,
@@ -455,7 +455,7 @@ def test_joint_makes_the_agent_use_the_joint_regularizer_and_its_target():
     assert agent.alpha_target == ged.joint_target_value("power-0.25", ACT_DIM, 0.09) != per_dim.alpha_target
     # an update draws the Monte Carlo uniforms from the run's Generator: same seed, same update
     batch = make_batch(2, batch=5, dtype=np.float32)
-    twin = make_agent(0, joint=True, joint_samples=5, n=3)
+    twin = make_agent(0, joint=True, joint_samples=5, n_samples=3)
     m1, m2 = agent.update(batch, np.random.default_rng(3)), twin.update(batch, np.random.default_rng(3))
     assert m1 == m2 and math.isfinite(m1["actor_loss"])
 
@@ -476,7 +476,7 @@ def test_atoms_and_noise_dim_reach_the_actor():
 
 
 def test_action_grad_ratio_is_the_regularizers_pull_over_the_critics_by_finite_differences():
-    agent = make_agent(3, n=2)
+    agent = make_agent(3, n_samples=2)
     obs = np.random.default_rng(8).normal(size=(3, OBS_DIM))
     a_pi, cache = agent.actor.sample(agent.actor_params, obs, 2, np.random.default_rng(4))
     f, dfa, dfl = agent.regularizer(a_pi, cache)
@@ -497,7 +497,7 @@ def test_action_grad_ratio_is_the_regularizers_pull_over_the_critics_by_finite_d
 
 @pytest.mark.parametrize("policy,reg", [("dm", "ged"), ("sg", "entropy"), ("nf", "ged")])
 def test_param_grad_ratio_splits_the_actor_gradient_into_its_critic_and_regularizer_parts(policy, reg):
-    agent = make_agent(2, policy=policy, reg=reg, n=3)
+    agent = make_agent(2, policy=policy, reg=reg, n_samples=3)
     obs = np.random.default_rng(6).normal(size=(2, OBS_DIM))
 
     def sample():

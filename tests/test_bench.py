@@ -5,7 +5,7 @@ import numpy as np
 from aced_cli import bench
 from aced_cli.config import TrainConfig
 
-TINY = TrainConfig(hidden=(8, 8), batch_size=16, n=2)  # dm, power-0.25, N = 2; 3 obs, 1 action below
+TINY = TrainConfig(hidden=(8, 8), batch_size=16, n_samples=2)  # dm, power-0.25, N = 2; 3 obs, 1 action below
 
 
 def test_the_traced_matmuls_are_those_of_one_update():

@@ -144,7 +144,7 @@ def test_polyak_matches_numpy(calls):
 
 @needs_numba
 @pytest.mark.parametrize("overrides", [dict(policy="dm"), dict(policy="sg"), dict(policy="nn"), dict(policy="gm"),
-                                       dict(policy="sg", reg="entropy"), dict(policy="sg", n=8, n_q=2)],
+                                       dict(policy="sg", reg="entropy"), dict(policy="sg", n_samples=8, n_q=2)],
                          ids=["dm", "sg", "nn", "gm", "sac", "sg-n8-nq2"])
 def test_whole_updates_are_bit_identical_with_and_without_the_kernels(calls, overrides):
     """Same seed, same run, numba or not: every array of the agent after 8 full-size updates."""

@@ -4,6 +4,7 @@ import csv
 import io
 import itertools
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -96,7 +97,7 @@ def test_short_unfinished_and_empty_runs_are_marked_not_raised(tmp_path, capsys)
 
 def test_names_preset_inline_and_shared_settings(tmp_path):
     write_run(tmp_path / "log", [(100, 1.0)], env="Hopper-v4", phi="log", policy="sg", eval_episodes=3)
-    write_run(tmp_path / "n32", [(100, 1.0)], env="Hopper-v4", n=32, n_q=2, eval_episodes=3)
+    write_run(tmp_path / "n32", [(100, 1.0)], env="Hopper-v4", n_samples=32, n_q=2, eval_episodes=3)
     report = rp.build(find_runs([tmp_path]), horizon=100)
     assert sorted(g.label for g in report.groups) == ["dm-power-0.25 n=32 n-q=2", "sg-log"]
     assert report.shared == {"eval_episodes": 3}
@@ -147,3 +148,16 @@ def test_a_lone_variant_keeps_its_name(tmp_path):
     write_run(tmp_path / "s", [(100, 1.0)], env="Hopper-v4", eval_episodes=3, **SAC)
     report = rp.build(find_runs([tmp_path]), horizon=100)
     assert [g.label for g in report.groups] == ["sac"] and report.shared == {"eval_episodes": 3}
+
+
+def test_the_committed_table3_runs_read_as_they_were_written(tmp_path):
+    """results/table3 was written before the sample count was named n_samples (config.json's "n",
+    sweep.json's {"n": 1}): its runs still read with their settings and their variants' names."""
+    results = Path(__file__).resolve().parents[1] / "results" / "table3"
+    if not results.is_dir():
+        pytest.skip("no results/table3 in this checkout")
+    runs = find_runs([results])
+    assert runs and {r.config.n_samples for r in runs} == {1, 2}
+    report = rp.build(runs, horizon=200_000)
+    assert {g.label for g in report.groups} == {"dm-power-0.25", "sac"}
+    assert all(r.config.n_samples == 1 for r in runs if r.config.reg == "entropy")

@@ -41,12 +41,12 @@ def test_a_sweep_runs_the_grid_then_skips_it_then_resumes_it_longer(tmp_path, ca
         assert run.finished and run.step == 600
         assert run.config.seed == seed and run.config.hidden == (16, 16)
         assert [r["step"] for r in run.rows] == [200, 400, 600]
-    assert runs[("sac", 0)].config.reg == "entropy" and runs[("sac", 0)].config.n == 1
+    assert runs[("sac", 0)].config.reg == "entropy" and runs[("sac", 0)].config.n_samples == 1
     assert runs[("dm-power-0.25", 1)].config.policy == "dm"
     # seeds are seeds: the two seeds of one variant learned differently
     assert runs[("dm-power-0.25", 0)].rows[-1]["q_loss"] != runs[("dm-power-0.25", 1)].rows[-1]["q_loss"]
     grid = json.loads((out / "sweep.json").read_text())
-    assert grid["variants"]["sac"] == {"reg": "entropy", "policy": "sg", "n": 1}
+    assert grid["variants"]["sac"] == {"reg": "entropy", "policy": "sg", "n_samples": 1}
     assert grid["common"]["steps"] == 600
 
     logs = {p: p.read_text() for p in (out / "logs").iterdir()}
@@ -180,7 +180,7 @@ def test_variants_presets_groups_and_inline():
     got = parse_variants(["table3", "mine=--n 32 --n-q=2 --hidden 64,64"])
     assert [v.name for v in got] == ["dm-log", "sg-log", "dm-power-0.25", "sg-power-0.25", "sac", "mine"]
     mine = got[-1].config(steps=1000)
-    assert (mine.n, mine.n_q, mine.hidden, mine.steps, mine.policy) == (32, 2, (64, 64), 1000, "dm")
+    assert (mine.n_samples, mine.n_q, mine.hidden, mine.steps, mine.policy) == (32, 2, (64, 64), 1000, "dm")
     assert PRESETS["sac"].config().reg == "entropy"
     assert parse_variants(["sac,sac", "sac"]) == [PRESETS["sac"]]  # the same variant twice is one
     with pytest.raises(VariantError, match="given twice with different settings"):

@@ -120,7 +120,7 @@ def test_cli_train_then_eval_json(tmp_path, capsys):
     assert code == 0
     text = capsys.readouterr().out
     assert "settings" in text and "done" in text
-    assert json.loads((out / "config.json").read_text())["config"]["n"] == 3
+    assert json.loads((out / "config.json").read_text())["config"]["n_samples"] == 3
     code = main(["eval", str(out / "best.npz"), "--episodes", "2", "--json"])
     assert code == 0
     result = json.loads(capsys.readouterr().out)
@@ -206,7 +206,7 @@ def test_progress_rows_carry_the_action_grad_ratio_and_older_files_resume(tmp_pa
 def test_valid_settings_pass_the_check():
     from aced_cli.config import TrainConfig, validate
 
-    for settings in (dict(alpha="0.3"), dict(alpha="0"), dict(policy="nf", reg="entropy", n=1), dict(joint=True),
+    for settings in (dict(alpha="0.3"), dict(alpha="0"), dict(policy="nf", reg="entropy", n_samples=1), dict(joint=True),
                      dict(policy="gm", noise_dim=4), dict(atoms=1)):
         validate(TrainConfig(**settings))  # raises ConfigError on a refusal
 
