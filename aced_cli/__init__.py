@@ -1,9 +1,9 @@
 """aced: ACED, the actor-critic with generalized energy distance (NeurIPS 2020), in pure NumPy.
 
-    import aced_cli
-    result = aced_cli.train(env="Pendulum-v1", steps=12_000, learning_starts=1_000)
-    policy = aced_cli.load_policy(result.run_dir / "best.npz")
-    action = policy(obs)
+import aced_cli
+result = aced_cli.train(env="Pendulum-v1", steps=12_000, learning_starts=1_000)
+policy = aced_cli.load_policy(result.run_dir / "best.npz")
+action = policy(obs)
 """
 
 __version__ = "0.1.0"

@@ -165,7 +165,7 @@ class SquashedGaussianActor(_OneForwardPerState):
         return nn.init_mlp(rng, (self.obs_dim, *self.hidden, 2 * self.act_dim), dtype=self.dtype)
 
     def _heads(self, out):
-        mu, raw_log_std = out[:, : self.act_dim], out[:, self.act_dim:]
+        mu, raw_log_std = out[:, : self.act_dim], out[:, self.act_dim :]
         log_std = np.clip(raw_log_std, LOG_STD_MIN, LOG_STD_MAX)
         return mu, log_std, raw_log_std
 
@@ -175,8 +175,14 @@ class SquashedGaussianActor(_OneForwardPerState):
         std = np.exp(log_std)
         eps = standard_normal(rng, (n_samples,) + mu.shape, self.dtype)
         pre = mu + std * eps
-        return pre, {"net": net_cache, "eps": eps, "pre": pre, "log_std": log_std,
-                     "std": std, "in_range": (raw_log_std >= LOG_STD_MIN) & (raw_log_std <= LOG_STD_MAX)}
+        return pre, {
+            "net": net_cache,
+            "eps": eps,
+            "pre": pre,
+            "log_std": log_std,
+            "std": std,
+            "in_range": (raw_log_std >= LOG_STD_MIN) & (raw_log_std <= LOG_STD_MAX),
+        }
 
     def _draw(self, params, out, net_cache, n_samples, rng):
         pre, cache = self._gaussian(out, net_cache, n_samples, rng)
@@ -477,8 +483,13 @@ class GeneratorActor(Actor):
         return self._run(params, obs, np.zeros((obs.shape[0], self.z_dim), dtype=self.dtype))[0]
 
 
-_ACTORS = {"dm": DiracMixtureActor, "sg": SquashedGaussianActor, "nf": NormalizingFlowActor, "nn": NoisyNetActor,
-           "gm": GeneratorActor}
+_ACTORS = {
+    "dm": DiracMixtureActor,
+    "sg": SquashedGaussianActor,
+    "nf": NormalizingFlowActor,
+    "nn": NoisyNetActor,
+    "gm": GeneratorActor,
+}
 
 
 def make_actor(policy: str, obs_dim: int, act_dim: int, hidden=(256, 256), dtype=np.float32, **options) -> Actor:
@@ -486,5 +497,6 @@ def make_actor(policy: str, obs_dim: int, act_dim: int, hidden=(256, 256), dtype
     fields, e.g. ``atoms=64`` for dm, ``noise_dim=4`` for gm or ``blocks=2`` for nf."""
     if policy not in _ACTORS:
         raise ValueError(f"unknown policy '{policy}': choose one of {', '.join(POLICIES)}")
-    return _ACTORS[policy](obs_dim=int(obs_dim), act_dim=int(act_dim), hidden=tuple(int(h) for h in hidden),
-                           dtype=dtype, **options)
+    return _ACTORS[policy](
+        obs_dim=int(obs_dim), act_dim=int(act_dim), hidden=tuple(int(h) for h in hidden), dtype=dtype, **options
+    )

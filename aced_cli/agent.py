@@ -18,8 +18,7 @@ from .config import TrainConfig, validate
 
 
 class Agent:
-    def __init__(self, config: TrainConfig, obs_dim: int, act_dim: int, rng: np.random.Generator,
-                 dtype=np.float32):
+    def __init__(self, config: TrainConfig, obs_dim: int, act_dim: int, rng: np.random.Generator, dtype=np.float32):
         validate(config)  # one sentence (a ConfigError, a ValueError) for settings that cannot work
         self.config = config
         self.obs_dim, self.act_dim, self.dtype = int(obs_dim), int(act_dim), dtype
@@ -66,12 +65,19 @@ class Agent:
         reg, dtype = self.config.reg, self.dtype  # the networks' precision
         per_dim = not self.config.joint
         if reg == "ged":
-            values, d_actions = ged.regularizer_value_and_grad(actions, self.phi, per_dim=per_dim,
-                                                               n_uniform=self.config.joint_samples, rng=rng,
-                                                               need_grad=need_grad, dtype=dtype)
+            values, d_actions = ged.regularizer_value_and_grad(
+                actions,
+                self.phi,
+                per_dim=per_dim,
+                n_uniform=self.config.joint_samples,
+                rng=rng,
+                need_grad=need_grad,
+                dtype=dtype,
+            )
         elif reg == "internal":
-            values, d_actions = ged.internal_energy_value_and_grad(actions, self.phi, per_dim=per_dim,
-                                                                   need_grad=need_grad, dtype=dtype)
+            values, d_actions = ged.internal_energy_value_and_grad(
+                actions, self.phi, per_dim=per_dim, need_grad=need_grad, dtype=dtype
+            )
         elif reg == "gmd":
             values, d_actions = ged.gmd_value_and_grad(actions, per_dim=per_dim, dtype=dtype)
         elif reg == "entropy":
@@ -116,16 +122,26 @@ class Agent:
         alpha = self.alpha
         # 0. N reparameterized actions per state at s and at s', and F^(s) with its gradient
         (a_pi, pi_cache), next_sample = self.actor.sample_blocks(
-            self.actor_params, (batch.obs, batch.next_obs), self.config.n_samples, rng)
+            self.actor_params, (batch.obs, batch.next_obs), self.config.n_samples, rng
+        )
         f_s, df_da, df_dlogp = self.regularizer(a_pi, pi_cache, rng=rng)
         q_loss, q = self.critic_step(batch, alpha, rng, next_sample)
         actor_loss, extra = self.actor_step(batch.obs, a_pi, pi_cache, f_s, df_da, df_dlogp, alpha, diagnostics)
         alpha_loss = self.alpha_step(f_s)
         nn.polyak_update(self.qf_target_params, self.qf_params, self.config.tau)
-        return {"q_loss": q_loss, "actor_loss": actor_loss, "alpha": alpha, "alpha_loss": alpha_loss,
-                "regularizer": float(np.mean(f_s)), "q_mean": float(q.mean()), **extra}
+        return {
+            "q_loss": q_loss,
+            "actor_loss": actor_loss,
+            "alpha": alpha,
+            "alpha_loss": alpha_loss,
+            "regularizer": float(np.mean(f_s)),
+            "q_mean": float(q.mean()),
+            **extra,
+        }
 
-    def critic_step(self, batch: Batch, alpha: float, rng: np.random.Generator, next_sample) -> tuple[float, np.ndarray]:
+    def critic_step(
+        self, batch: Batch, alpha: float, rng: np.random.Generator, next_sample
+    ) -> tuple[float, np.ndarray]:
         """1. One Adam step of both critics on the regularized Bellman residual (paper eq. 8)."""
         y = self.critic_target(batch, alpha, rng, next_sample)
         q_loss, q_grads, q = self.critic_loss_and_grads(batch, y)
@@ -135,8 +151,9 @@ class Agent:
     def actor_step(self, obs, a_pi, pi_cache, f_s, df_da, df_dlogp, alpha, diagnostics: bool) -> tuple[float, dict]:
         """2. One Adam step of the actor on the paper's eq. (9), through the critics just updated."""
         extra: dict = {}
-        actor_loss, actor_grads = self.actor_loss_and_grads(obs, a_pi, pi_cache, f_s, df_da, df_dlogp, alpha,
-                                                            extra if diagnostics else None)
+        actor_loss, actor_grads = self.actor_loss_and_grads(
+            obs, a_pi, pi_cache, f_s, df_da, df_dlogp, alpha, extra if diagnostics else None
+        )
         self.actor_opt.step(self.actor_params, actor_grads)
         return actor_loss, extra
 
@@ -150,8 +167,9 @@ class Agent:
         self.alpha_opt.step(self.log_alpha, {"log_alpha": np.array([gap])})
         return alpha_loss
 
-    def critic_target(self, batch: Batch, alpha: float, rng: np.random.Generator,
-                      next_sample: tuple | None = None) -> np.ndarray:
+    def critic_target(
+        self, batch: Batch, alpha: float, rng: np.random.Generator, next_sample: tuple | None = None
+    ) -> np.ndarray:
         """y = r + gamma (1 - terminated) (mean_i Qtarget_min(s', a'^i) + alpha F^(s')), (B,).
 
         The a'^i are N fresh actor samples at s' (drawn from rng here unless ``next_sample``
@@ -175,8 +193,9 @@ class Agent:
         _, grads = nn.backward(self.qf_params, q_cache, (td / td.shape[1])[..., None], input_grad=False)
         return loss, grads, q
 
-    def actor_loss_and_grads(self, obs, a_pi, pi_cache, f_s, df_da, df_dlogp, alpha,
-                             diagnostics: dict | None = None) -> tuple[float, dict]:
+    def actor_loss_and_grads(
+        self, obs, a_pi, pi_cache, f_s, df_da, df_dlogp, alpha, diagnostics: dict | None = None
+    ) -> tuple[float, dict]:
         """J_pi = -mean_b [mean_i min(Q1, Q2)(s, a^i) + alpha F^(s)] and its gradient w.r.t. the actor.
 
         The Q mean runs over the first n_q samples (all N by default), F^ over all N.
@@ -195,7 +214,7 @@ class Agent:
         d_qmin = np.full((n_q * batch, 1), -1.0 / (batch * n_q), dtype=self.dtype)
         d_rows = nn.backward_input_selected(self.qf_params, q_cache, argmin, d_qmin)
         d_actions = np.zeros(a_pi.shape, dtype=self.dtype)
-        d_actions[:n_q] = d_rows[:, self.obs_dim:].reshape(n_q, batch, act_dim)
+        d_actions[:n_q] = d_rows[:, self.obs_dim :].reshape(n_q, batch, act_dim)
         critic_part = d_actions.copy() if diagnostics is not None else None
         if df_da is not None and alpha:
             d_reg = (alpha / batch) * df_da

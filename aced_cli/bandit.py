@@ -28,12 +28,38 @@ This module gathers their public names: ``from aced_cli import bandit; bandit.op
 """
 
 from .bandit_config import BanditConfig, format_alphas, parse_alphas
-from .bandit_exact import (GAP_TOL, MAX_ITER, POLISH_EVERY, ExactPolicy, GridProblem, Solution, grid_problem,
-                           maximize, optimal_policy, project_simplex)
-from .bandit_learned import (LAW_SAMPLES, LEARNED_POLICIES, LEARNER_DEFAULTS, SHOWN_SAMPLES, SMOOTHING_END,
-                             LearnedPolicy, learn_policy)
+from .bandit_exact import (
+    GAP_TOL,
+    MAX_ITER,
+    POLISH_EVERY,
+    ExactPolicy,
+    GridProblem,
+    Solution,
+    grid_problem,
+    maximize,
+    optimal_policy,
+    project_simplex,
+)
+from .bandit_learned import (
+    LAW_SAMPLES,
+    LEARNED_POLICIES,
+    LEARNER_DEFAULTS,
+    SHOWN_SAMPLES,
+    SMOOTHING_END,
+    LearnedPolicy,
+    learn_policy,
+)
 from .bandit_plots import BLOCKS, PLOT_ROWS, PLOT_WIDTH, bar_rows, column_mass, save_plot, text_panel
 from .bandit_regularizer import REGULARIZERS, distance_to_uniform, objective, pair_kernel, regularizer_value
-from .bandit_rewards import (MULTIMODAL_PEAKS, MULTIMODAL_WIDTH, REWARDS, UNIMODAL_PEAK, UNIMODAL_WIDTH, Reward,
-                             get_reward, multimodal, unimodal)
+from .bandit_rewards import (
+    MULTIMODAL_PEAKS,
+    MULTIMODAL_WIDTH,
+    REWARDS,
+    UNIMODAL_PEAK,
+    UNIMODAL_WIDTH,
+    Reward,
+    get_reward,
+    multimodal,
+    unimodal,
+)
 from .bandit_run import Panel, run, to_json

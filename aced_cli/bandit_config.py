@@ -19,17 +19,21 @@ def _setting(default, help: str):
 class BanditConfig:
     """Every setting of ``aced bandit``."""
 
-    reward: str = _setting("multimodal", "reward on [-1, 1]: unimodal, or multimodal (optima at +-0.7, a lesser one at 0)")
+    reward: str = _setting(
+        "multimodal", "reward on [-1, 1]: unimodal, or multimodal (optima at +-0.7, a lesser one at 0)"
+    )
     phi: str = _setting("power-0.25", "GED kernel phi: power-K (0<K<1), log, log1p-K, frac-K, exp-K (K>0)")
     reg: str = _setting("ged", "regularizer: ged, gmd (Gini mean difference) or internal (pair term only)")
-    alphas: tuple[float, ...] = _setting((0.5,), "regularization weight alpha >= 0; a comma list (0.1,0.5,2) gives "
-                                                 "one panel per alpha")
+    alphas: tuple[float, ...] = _setting(
+        (0.5,), "regularization weight alpha >= 0; a comma list (0.1,0.5,2) gives one panel per alpha"
+    )
     # gm by default: of the three it moves mass between modes best
     policy: str = _setting("gm", "learned policy: gm (generator), dm (Dirac mixture) or sg (squashed Gaussian)")
     steps: int = _setting(3000, "Adam steps of the learned policy")
     n_samples: int = _setting(64, "actions sampled per step for the estimator (N >= 2)")
-    smoothing: float = _setting(0.3, "std of the Gaussian smoothing of the reward early in learning, annealed to 0 "
-                                     "(0: off)")
+    smoothing: float = _setting(
+        0.3, "std of the Gaussian smoothing of the reward early in learning, annealed to 0 (0: off)"
+    )
     atoms: int = _setting(64, "atoms of the Dirac-mixture policy")
     grid: int = _setting(201, "points of the exact solver's uniform grid on [-1, 1]")
     seed: int = _setting(0, "seed of the one random generator of the run")
@@ -47,7 +51,9 @@ class BanditConfig:
         if not self.alphas or not all(math.isfinite(a) and a >= 0 for a in self.alphas):
             raise ValueError(f"alpha must be one or more finite numbers >= 0, got {list(self.alphas)}")
         if self.policy not in LEARNED_POLICIES:
-            raise ValueError(f"unknown policy '{self.policy}' for the bandit: choose one of {', '.join(LEARNED_POLICIES)}")
+            raise ValueError(
+                f"unknown policy '{self.policy}' for the bandit: choose one of {', '.join(LEARNED_POLICIES)}"
+            )
         if self.steps < 1:
             raise ValueError(f"steps must be at least 1, got {self.steps}")
         if self.n_samples < 2:
@@ -60,9 +66,11 @@ class BanditConfig:
             raise ValueError(f"the grid takes 2 to 2001 points, got {self.grid}")
 
     def describe(self) -> str:
-        return (f"reward={self.reward} reg={self.reg} phi={self.phi} alpha={format_alphas(self.alphas)} "
-                f"policy={self.policy} steps={self.steps} N={self.n_samples} atoms={self.atoms} "
-                f"smoothing={self.smoothing:g} grid={self.grid} seed={self.seed}")
+        return (
+            f"reward={self.reward} reg={self.reg} phi={self.phi} alpha={format_alphas(self.alphas)} "
+            f"policy={self.policy} steps={self.steps} N={self.n_samples} atoms={self.atoms} "
+            f"smoothing={self.smoothing:g} grid={self.grid} seed={self.seed}"
+        )
 
 
 def default_of(name: str):

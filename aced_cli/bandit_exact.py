@@ -129,8 +129,9 @@ def _kkt_polish(problem: GridProblem, r: np.ndarray, alpha: float, w: np.ndarray
     return None
 
 
-def maximize(problem: GridProblem, rewards, alpha: float, tol: float = GAP_TOL, max_iter: int = MAX_ITER,
-             w0=None) -> Solution:
+def maximize(
+    problem: GridProblem, rewards, alpha: float, tol: float = GAP_TOL, max_iter: int = MAX_ITER, w0=None
+) -> Solution:
     """max_w r'w + alpha F(w) over the simplex, for each row of rewards (B, K) (or one (K,)).
 
     Accelerated projected gradient (FISTA with the adaptive restart of O'Donoghue and
@@ -179,7 +180,7 @@ def maximize(problem: GridProblem, rewards, alpha: float, tol: float = GAP_TOL, 
             for b in np.flatnonzero(gap > tol):
                 polished = _kkt_polish(problem, r[b], alpha, w[b])
                 if polished is not None:
-                    _, polished_gap = _objective_and_gap(problem, r[b:b + 1], alpha, polished[None])
+                    _, polished_gap = _objective_and_gap(problem, r[b : b + 1], alpha, polished[None])
                     if polished_gap[0] < gap[b]:
                         w[b], w_prev[b], t[b], gap[b] = polished, polished, 1.0, polished_gap[0]
     return result(w, max_iter, bool(np.all(gap <= tol)))
@@ -202,11 +203,26 @@ class ExactPolicy:
         return iter((self.x, self.w))
 
 
-def optimal_policy(reward, alpha: float, phi: str = "power-0.25", grid: int = 201, reg: str = "ged",
-                   tol: float = GAP_TOL, max_iter: int = MAX_ITER) -> ExactPolicy:
+def optimal_policy(
+    reward,
+    alpha: float,
+    phi: str = "power-0.25",
+    grid: int = 201,
+    reg: str = "ged",
+    tol: float = GAP_TOL,
+    max_iter: int = MAX_ITER,
+) -> ExactPolicy:
     """The maximizer of sum_k w_k r(x_k) + alpha F(w) over the simplex on ``grid`` points of [-1, 1]."""
     problem = grid_problem(ged.get_phi(phi).name, grid, reg)
     r = get_reward(reward)(problem.x)
     sol = maximize(problem, r, alpha, tol, max_iter)
-    return ExactPolicy(problem.x, sol.w, float(sol.objective), float(r @ sol.w), float(problem.value(sol.w)),
-                       float(sol.gap), sol.iterations, sol.converged)
+    return ExactPolicy(
+        problem.x,
+        sol.w,
+        float(sol.objective),
+        float(r @ sol.w),
+        float(problem.value(sol.w)),
+        float(sol.gap),
+        sol.iterations,
+        sol.converged,
+    )

@@ -45,9 +45,19 @@ class LearnedPolicy:
     samples: np.ndarray
 
 
-def learn_policy(reward, alpha: float, phi: str = "power-0.25", reg: str = "ged", policy: str = "gm",
-                 steps: int = 3000, n_samples: int = 64, atoms: int = 64, smoothing: float = 0.3,
-                 lr: float | None = None, rng: np.random.Generator | None = None) -> LearnedPolicy:
+def learn_policy(
+    reward,
+    alpha: float,
+    phi: str = "power-0.25",
+    reg: str = "ged",
+    policy: str = "gm",
+    steps: int = 3000,
+    n_samples: int = 64,
+    atoms: int = 64,
+    smoothing: float = 0.3,
+    lr: float | None = None,
+    rng: np.random.Generator | None = None,
+) -> LearnedPolicy:
     """Train an actor on the bandit: maximize mean_i r(a^i) + alpha F^ with Adam, N samples per step.
 
     The RL agent's actor step with the critic replaced by the known reward. ``smoothing``

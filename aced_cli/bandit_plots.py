@@ -36,15 +36,18 @@ def text_panel(panel: Panel, reward, width: int = PLOT_WIDTH, rows: int = PLOT_R
     learned = column_mass(panel.learned.points, panel.learned.weights, width)
     top = max(exact.max(), learned.max())  # one scale for both densities, so heights compare
     out = [f"alpha = {panel.alpha:g}"]
-    curves = (("reward", (r - r.min()) / r_span if r_span > 0 else np.full(width, 0.5)),
-              ("exact", exact / top), (f"learned {panel.learned.policy}", learned / top))
+    curves = (
+        ("reward", (r - r.min()) / r_span if r_span > 0 else np.full(width, 0.5)),
+        ("exact", exact / top),
+        (f"learned {panel.learned.policy}", learned / top),
+    )
     for label, heights in curves:
         for i, line in enumerate(bar_rows(heights, rows)):
             out.append(f"{label if i == rows - 1 else '':>10} {line}")
     axis = [" "] * width
     for pos, tick in ((0, "-1"), (width // 2, "0"), (width - 1, "1")):
         start = min(max(pos - len(tick) // 2, 0), width - len(tick))
-        axis[start:start + len(tick)] = tick
+        axis[start : start + len(tick)] = tick
     out.append(" " * 11 + "".join(axis))
     return out
 
@@ -61,8 +64,15 @@ def save_plot(panels: list[Panel], reward, path, title: str = "") -> None:
     for ax, p in zip(axes, panels):
         dx = p.exact.x[1] - p.exact.x[0]
         ax.plot(p.exact.x, p.exact.w / dx, color="C0", label="exact")
-        ax.hist(p.learned.points, bins=50, range=(-1, 1), weights=p.learned.weights * 25.0,
-                color="C1", alpha=0.4, label=f"learned {p.learned.policy}")
+        ax.hist(
+            p.learned.points,
+            bins=50,
+            range=(-1, 1),
+            weights=p.learned.weights * 25.0,
+            color="C1",
+            alpha=0.4,
+            label=f"learned {p.learned.policy}",
+        )
         ax.set(title=f"alpha = {p.alpha:g}", xlabel="a", xlim=(-1, 1))
         twin = ax.twinx()
         twin.plot(p.exact.x, reward(p.exact.x), "k--", lw=1, label="reward")

@@ -45,8 +45,9 @@ def linear_terms(x, phi: ged.Phi, reg: str) -> tuple[np.ndarray, float]:
     return np.zeros(np.shape(x)), 0.0
 
 
-def regularizer_value(points, weights, phi: str | ged.Phi = "power-0.25", reg: str = "ged",
-                      eps: float = ged.EPS) -> float:
+def regularizer_value(
+    points, weights, phi: str | ged.Phi = "power-0.25", reg: str = "ged", eps: float = ged.EPS
+) -> float:
     """F of sum_k weights_k delta(points_k) on [-1, 1]. points, weights: (K,).
 
     ``eps=0`` gives the regularizer of the paper's phi itself (the theorems' form).
@@ -67,8 +68,9 @@ def distance_to_uniform(points, weights, phi: str | ged.Phi = "power-0.25") -> f
     return math.sqrt(max(-regularizer_value(points, weights, phi, "ged"), 0.0))
 
 
-def objective(points, weights, reward, alpha: float, phi: str | ged.Phi = "power-0.25", reg: str = "ged",
-              eps: float = ged.EPS) -> float:
+def objective(
+    points, weights, reward, alpha: float, phi: str | ged.Phi = "power-0.25", reg: str = "ged", eps: float = ged.EPS
+) -> float:
     """E_q r + alpha F(q) for q = sum_k weights_k delta(points_k)."""
     r = get_reward(reward)(np.asarray(points, dtype=np.float64))
     return float(np.asarray(weights, dtype=np.float64) @ r) + alpha * regularizer_value(points, weights, phi, reg, eps)

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 
@@ -53,9 +53,14 @@ class Reward:
         try:
             r = np.asarray(self.fn(a), dtype=np.float64)
         except (TypeError, ValueError) as exc:
-            raise ValueError(f"the reward '{self.name}' must map an array of actions to an array of rewards ({exc})") from None
+            raise ValueError(
+                f"the reward '{self.name}' must map an array of actions to an array of rewards ({exc})"
+            ) from None
         if r.shape != a.shape or not np.all(np.isfinite(r)):
-            raise ValueError(f"the reward '{self.name}' must return finite rewards of the actions' shape {a.shape}, got shape {r.shape}")
+            raise ValueError(
+                f"the reward '{self.name}' must return finite rewards of the actions' shape {a.shape}, "
+                f"got shape {r.shape}"
+            )
         return r
 
     def gradient(self, a) -> np.ndarray:

@@ -1,4 +1,5 @@
-"""One run of ``aced bandit``: for every alpha, the exact optimum and a learned policy, and the numbers that compare them."""
+"""One run of ``aced bandit``: for every alpha, the exact optimum and a learned policy, and the
+numbers that compare them."""
 
 from __future__ import annotations
 
@@ -37,29 +38,56 @@ def run(config: BanditConfig) -> list[Panel]:
     panels = []
     for alpha in config.alphas:
         exact = optimal_policy(reward, alpha, config.phi, config.grid, config.reg)
-        learned = learn_policy(reward, alpha, config.phi, config.reg, config.policy, config.steps,
-                               config.n_samples, config.atoms, config.smoothing, rng=rng)
+        learned = learn_policy(
+            reward,
+            alpha,
+            config.phi,
+            config.reg,
+            config.policy,
+            config.steps,
+            config.n_samples,
+            config.atoms,
+            config.smoothing,
+            rng=rng,
+        )
         d2 = ged.energy_distance2(learned.points, learned.weights, exact.x, exact.w, config.phi)
-        panels.append(Panel(
-            alpha=alpha, exact=exact, learned=learned,
-            d_uniform=distance_to_uniform(exact.x, exact.w, config.phi),
-            learned_reward=float(learned.weights @ reward(learned.points)),
-            learned_F=regularizer_value(learned.points, learned.weights, config.phi, config.reg),
-            learned_d_uniform=distance_to_uniform(learned.points, learned.weights, config.phi),
-            d_learned_exact=math.sqrt(max(d2, 0.0)),
-        ))
+        panels.append(
+            Panel(
+                alpha=alpha,
+                exact=exact,
+                learned=learned,
+                d_uniform=distance_to_uniform(exact.x, exact.w, config.phi),
+                learned_reward=float(learned.weights @ reward(learned.points)),
+                learned_F=regularizer_value(learned.points, learned.weights, config.phi, config.reg),
+                learned_d_uniform=distance_to_uniform(learned.points, learned.weights, config.phi),
+                d_learned_exact=math.sqrt(max(d2, 0.0)),
+            )
+        )
     return panels
 
 
 def to_json(config: BanditConfig, panels: list[Panel]) -> dict | list[dict]:
     """One object per alpha (a list for several alphas), plain floats and lists."""
-    objs = [{
-        "alpha": p.alpha, "phi": config.phi, "reward": config.reward, "reg": config.reg, "policy": config.policy,
-        "x": p.exact.x.tolist(), "weights": p.exact.w.tolist(),
-        "learned_samples": p.learned.samples.tolist(),
-        "mean_reward": p.exact.expected_reward, "F": p.exact.F, "d_uniform": p.d_uniform,
-        "learned_mean_reward": p.learned_reward, "learned_F": p.learned_F,
-        "d_learned_exact": p.d_learned_exact, "gap": p.exact.gap, "iterations": p.exact.iterations,
-        "settings": {**dataclasses.asdict(config), "alphas": list(config.alphas)},
-    } for p in panels]
+    objs = [
+        {
+            "alpha": p.alpha,
+            "phi": config.phi,
+            "reward": config.reward,
+            "reg": config.reg,
+            "policy": config.policy,
+            "x": p.exact.x.tolist(),
+            "weights": p.exact.w.tolist(),
+            "learned_samples": p.learned.samples.tolist(),
+            "mean_reward": p.exact.expected_reward,
+            "F": p.exact.F,
+            "d_uniform": p.d_uniform,
+            "learned_mean_reward": p.learned_reward,
+            "learned_F": p.learned_F,
+            "d_learned_exact": p.d_learned_exact,
+            "gap": p.exact.gap,
+            "iterations": p.exact.iterations,
+            "settings": {**dataclasses.asdict(config), "alphas": list(config.alphas)},
+        }
+        for p in panels
+    ]
     return objs[0] if len(objs) == 1 else objs

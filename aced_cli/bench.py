@@ -34,19 +34,26 @@ VARIANTS = [
     ("SAC nf", dict(policy="nf", reg="entropy")),
 ]
 # the paper's Table 4 (HalfCheetah-v2, 2M steps on one RTX 2080Ti, hours): the columns we time too
-PAPER_TABLE4_HOURS = {"ACED sg N=2": 9.80, "ACED sg N=32": 11.14, "ACED nf N=2": 12.27, "SAC sg": 10.05,
-                      "SAC nf": 18.75}
+PAPER_TABLE4_HOURS = {
+    "ACED sg N=2": 9.80,
+    "ACED sg N=32": 11.14,
+    "ACED nf N=2": 12.27,
+    "SAC sg": 10.05,
+    "SAC nf": 18.75,
+}
 BASELINE = "SAC sg"
 DEFAULT_VARIANT = "ACED dm N=2 (default)"
 NUMPY_VARIANT = "ACED dm N=2, NumPy only"  # the default with the fused kernels off (when numba is there)
 
 
 def synthetic_batch(rng: np.random.Generator, batch: int, obs_dim: int, act_dim: int) -> Batch:
-    return Batch(rng.standard_normal((batch, obs_dim)).astype(np.float32),
-                 rng.uniform(-1, 1, (batch, act_dim)).astype(np.float32),
-                 rng.standard_normal(batch).astype(np.float32),
-                 rng.standard_normal((batch, obs_dim)).astype(np.float32),
-                 (rng.random(batch) < 0.01).astype(np.float32))
+    return Batch(
+        rng.standard_normal((batch, obs_dim)).astype(np.float32),
+        rng.uniform(-1, 1, (batch, act_dim)).astype(np.float32),
+        rng.standard_normal(batch).astype(np.float32),
+        rng.standard_normal((batch, obs_dim)).astype(np.float32),
+        (rng.random(batch) < 0.01).astype(np.float32),
+    )
 
 
 def make_agent(config: TrainConfig, obs_dim: int, act_dim: int, seed: int = 0):
@@ -56,8 +63,14 @@ def make_agent(config: TrainConfig, obs_dim: int, act_dim: int, seed: int = 0):
     return agent, batches, rng
 
 
-def update_rates(configs: dict[str, TrainConfig], obs_dim: int, act_dim: int, updates: int = 20,
-                 rounds: int = 5, numpy_only: tuple[str, ...] = ()) -> dict[str, float]:
+def update_rates(
+    configs: dict[str, TrainConfig],
+    obs_dim: int,
+    act_dim: int,
+    updates: int = 20,
+    rounds: int = 5,
+    numpy_only: tuple[str, ...] = (),
+) -> dict[str, float]:
     """Updates/s of each config: the median over ``rounds`` of timing ``updates`` updates.
 
     The configs take turns within every round, so a slow spell of a shared machine
@@ -156,8 +169,14 @@ def env_steps_per_second(env_id: str, steps: int, warmup: int, config: TrainConf
 
     from .trainer import Trainer
 
-    config = replace(config or TrainConfig(), env=env_id, steps=warmup + steps, learning_starts=warmup,
-                     eval_every=0, checkpoint_every=0)
+    config = replace(
+        config or TrainConfig(),
+        env=env_id,
+        steps=warmup + steps,
+        learning_starts=warmup,
+        eval_every=0,
+        checkpoint_every=0,
+    )
     with tempfile.TemporaryDirectory() as tmp:
         trainer = Trainer(config, tmp, Console(quiet=True), quiet=True)
         result = trainer.run()
@@ -170,24 +189,48 @@ def peak_rss_of_run(env_id: str, steps: int, warmup: int, buffer_size: int = 1_0
     from .envs import make_env, space_signature
 
     with tempfile.TemporaryDirectory() as tmp:
-        cmd = [sys.executable, "-m", "aced_cli", "train", "--env", env_id, "--steps", str(warmup + steps),
-               "--learning-starts", str(warmup), "--eval-every", "0", "--checkpoint-every", "0",
-               "--buffer-size", str(buffer_size), "--out", os.path.join(tmp, "run"), "--quiet"]
+        cmd = [
+            sys.executable,
+            "-m",
+            "aced_cli",
+            "train",
+            "--env",
+            env_id,
+            "--steps",
+            str(warmup + steps),
+            "--learning-starts",
+            str(warmup),
+            "--eval-every",
+            "0",
+            "--checkpoint-every",
+            "0",
+            "--buffer-size",
+            str(buffer_size),
+            "--out",
+            os.path.join(tmp, "run"),
+            "--quiet",
+        ]
         before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
         subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
         peak_kib = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
     spaces = space_signature(make_env(env_id))
     full = ReplayBuffer.nbytes_for(buffer_size, spaces["obs_dim"], spaces["act_dim"])
-    return {"peak_rss_mib": max(peak_kib, before) / 1024, "steps": warmup + steps,
-            "buffer_full_mib": full / 2**20}
+    return {"peak_rss_mib": max(peak_kib, before) / 1024, "steps": warmup + steps, "buffer_full_mib": full / 2**20}
 
 
 # ---------------------------------------------------------------------------
 # Everything, in one sitting
 
 
-def run(env_id: str = "Hopper-v4", steps: int = 2000, warmup: int = 2000, threads: int = 0,
-        updates: int = 20, memory: bool = True, progress=None) -> dict:
+def run(
+    env_id: str = "Hopper-v4",
+    steps: int = 2000,
+    warmup: int = 2000,
+    threads: int = 0,
+    updates: int = 20,
+    memory: bool = True,
+    progress=None,
+) -> dict:
     """All the figures of ``aced bench``, under the process settings of ``aced train``
     (``runtime.process_settings``); ``progress(label)`` is told what is being measured."""
     from .envs import make_env, space_signature
@@ -196,8 +239,13 @@ def run(env_id: str = "Hopper-v4", steps: int = 2000, warmup: int = 2000, thread
         spaces = space_signature(make_env(env_id))
         obs_dim, act_dim = spaces["obs_dim"], spaces["act_dim"]
         say = progress or (lambda label: None)
-        results = {"env": env_id, "obs_dim": obs_dim, "act_dim": act_dim, "blas_threads": get_blas_threads(),
-                   "kernels": kernels.backend()}
+        results = {
+            "env": env_id,
+            "obs_dim": obs_dim,
+            "act_dim": act_dim,
+            "blas_threads": get_blas_threads(),
+            "kernels": kernels.backend(),
+        }
         configs = {label: replace(TrainConfig(), **overrides) for label, overrides in VARIANTS}
         numpy_only = ()
         if kernels.get() is not None:  # what the fused kernels buy, in the same sitting
@@ -233,36 +281,57 @@ def table4(rates: dict) -> list[dict]:
     a ratio > 1 says the first costs more time than the second."""
     h = PAPER_TABLE4_HOURS
     rows = []
-    for first, second in (("SAC nf", "ACED nf N=2"), ("SAC sg", "ACED sg N=2"), ("ACED sg N=32", "ACED sg N=2"),
-                          ("ACED nf N=2", "ACED sg N=2")):
-        rows.append({"ratio": f"time {first} / time {second}", "ours": rates[second] / rates[first],
-                     "paper": h[first] / h[second]})
+    for first, second in (
+        ("SAC nf", "ACED nf N=2"),
+        ("SAC sg", "ACED sg N=2"),
+        ("ACED sg N=32", "ACED sg N=2"),
+        ("ACED nf N=2", "ACED sg N=2"),
+    ):
+        rows.append(
+            {
+                "ratio": f"time {first} / time {second}",
+                "ours": rates[second] / rates[first],
+                "paper": h[first] / h[second],
+            }
+        )
     return rows
 
 
 def table(results: dict):
     from rich.table import Table
 
-    t = Table(title=f"aced bench: {results['env']} ({results['obs_dim']} obs, {results['act_dim']} actions), "
-                    f"BLAS threads {results['blas_threads']}, kernels: {results['kernels']}")
+    t = Table(
+        title=f"aced bench: {results['env']} ({results['obs_dim']} obs, {results['act_dim']} actions), "
+        f"BLAS threads {results['blas_threads']}, kernels: {results['kernels']}"
+    )
     t.add_column("what", no_wrap=True)
     t.add_column("rate", justify="right")
     t.add_column("vs SAC sg", justify="right")
     t.add_column("vs ceiling", justify="right")
     ratios = results["ratios"]
     for label, rate in results["updates"].items():
-        t.add_row(f"updates/s {label}", f"{rate:.1f}", f"{ratios['vs_sac'][label]:.2f}x",
-                  f"{ratios['vs_ceiling'][label]:.0%}")
+        t.add_row(
+            f"updates/s {label}", f"{rate:.1f}", f"{ratios['vs_sac'][label]:.2f}x", f"{ratios['vs_ceiling'][label]:.0%}"
+        )
     c = results["ceiling"]
-    t.add_row("matmul ceiling, default update", f"{c['updates_per_s']:.1f}", "",
-              f"{c['seconds'] * 1e3:.2f} ms, {c['gflop']:.2f} GFLOP")
+    t.add_row(
+        "matmul ceiling, default update",
+        f"{c['updates_per_s']:.1f}",
+        "",
+        f"{c['seconds'] * 1e3:.2f} ms, {c['gflop']:.2f} GFLOP",
+    )
     loop = results["loop"]
-    t.add_row("env steps/s, default training loop", f"{loop['steps_per_s']:.1f}",
-              "", f"{ratios['loop_vs_ceiling']:.0%}")
+    t.add_row(
+        "env steps/s, default training loop", f"{loop['steps_per_s']:.1f}", "", f"{ratios['loop_vs_ceiling']:.0%}"
+    )
     if "memory" in results:
         m = results["memory"]
-        t.add_row(f"peak RSS, {m['steps']}-step run, 1M buffer", f"{m['peak_rss_mib']:.0f} MiB", "",
-                  f"full buffer {m['buffer_full_mib']:.0f} MiB")
+        t.add_row(
+            f"peak RSS, {m['steps']}-step run, 1M buffer",
+            f"{m['peak_rss_mib']:.0f} MiB",
+            "",
+            f"full buffer {m['buffer_full_mib']:.0f} MiB",
+        )
     t.add_row("cost N=32 / N=2 (sg)", f"{ratios['n32_vs_n2']:.2f}x", "", "")
     t.add_row("cost N=32 --n-q 2 / N=2 (sg)", f"{ratios['n32_nq2_vs_n2']:.2f}x", "", "")
     if "fused_vs_numpy" in ratios:

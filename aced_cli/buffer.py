@@ -67,8 +67,10 @@ class ReplayBuffer:
         for name in FIELDS:
             target = getattr(self, name)
             if state[name].shape[1:] != target.shape[1:] or state[name].shape[0] != n:
-                raise ValueError(f"the saved buffer's '{name}' has shape {state[name].shape}, "
-                                 f"expected ({n}, {', '.join(map(str, target.shape[1:]))})")
+                raise ValueError(
+                    f"the saved buffer's '{name}' has shape {state[name].shape}, "
+                    f"expected ({n}, {', '.join(map(str, target.shape[1:]))})"
+                )
         full = n == self.capacity
         pos = int(state["pos"]) % self.capacity if full and "pos" in state else 0
         rows = (np.arange(n) + pos) % self.capacity

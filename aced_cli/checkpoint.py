@@ -52,8 +52,9 @@ def load_npz(path: str | Path, kind: str = FORMAT) -> tuple[dict[str, np.ndarray
     if path.is_dir():
         raise CheckpointError(f"{path} is a folder, not a checkpoint file")
     if not zipfile.is_zipfile(path):
-        raise CheckpointError(f"{path} is not a readable .npz checkpoint (not a zip archive: another format, "
-                              "or truncated)")
+        raise CheckpointError(
+            f"{path} is not a readable .npz checkpoint (not a zip archive: another format, or truncated)"
+        )
     try:
         with np.load(path, allow_pickle=False) as data:
             arrays = {name: data[name] for name in data.files}
@@ -62,7 +63,9 @@ def load_npz(path: str | Path, kind: str = FORMAT) -> tuple[dict[str, np.ndarray
             raise CheckpointError(f"{path} holds an object array (pickled data); refusing to load it") from None
         raise CheckpointError(f"{path} is not a readable .npz checkpoint ({exc})") from None
     except (OSError, zipfile.BadZipFile, EOFError, KeyError) as exc:
-        raise CheckpointError(f"{path} is not a readable .npz checkpoint (truncated or another format: {exc})") from None
+        raise CheckpointError(
+            f"{path} is not a readable .npz checkpoint (truncated or another format: {exc})"
+        ) from None
     if META_KEY not in arrays:
         raise CheckpointError(f"{path} is an .npz file but not an aced checkpoint (no metadata)")
     try:
@@ -72,8 +75,9 @@ def load_npz(path: str | Path, kind: str = FORMAT) -> tuple[dict[str, np.ndarray
     if not isinstance(meta, dict) or meta.get("format") != kind:
         raise CheckpointError(f"{path} is not an {kind} file")
     if meta.get("format_version") != FORMAT_VERSION:
-        raise CheckpointError(f"{path} has format version {meta.get('format_version')}; "
-                              f"this aced reads version {FORMAT_VERSION}")
+        raise CheckpointError(
+            f"{path} has format version {meta.get('format_version')}; this aced reads version {FORMAT_VERSION}"
+        )
     return arrays, meta
 
 
@@ -113,8 +117,15 @@ def library_versions() -> dict[str, str]:
 
 
 def checkpoint_meta(config, spaces: dict, step: int, **extra) -> dict:
-    return {"format": FORMAT, "format_version": FORMAT_VERSION, "config": config.to_dict(),
-            "spaces": spaces, "step": int(step), "versions": library_versions(), **extra}
+    return {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "config": config.to_dict(),
+        "spaces": spaces,
+        "step": int(step),
+        "versions": library_versions(),
+        **extra,
+    }
 
 
 def load_agent_checkpoint(path: str | Path, weights_only: bool = False):
@@ -130,8 +141,10 @@ def load_agent_checkpoint(path: str | Path, weights_only: bool = False):
     known = {f.name for f in dataclasses.fields(TrainConfig)}
     unknown = sorted(set(meta.get("config", {})) - known)
     if unknown:
-        raise CheckpointError(f"{path} has settings this version of aced does not know ({', '.join(unknown)}); "
-                              "it was written by a newer aced-cli")
+        raise CheckpointError(
+            f"{path} has settings this version of aced does not know ({', '.join(unknown)}); "
+            "it was written by a newer aced-cli"
+        )
     try:
         config = TrainConfig.from_dict(meta["config"])
         validate(config)
@@ -176,8 +189,10 @@ class Policy:
 
         obs = np.asarray(obs, dtype=np.float32)
         if obs.ndim not in (1, 2) or obs.shape[-1] != self.spaces["obs_dim"]:
-            raise ValueError(f"this policy takes observations of shape ({self.spaces['obs_dim']},) "
-                             f"or (B, {self.spaces['obs_dim']}), got {obs.shape}")
+            raise ValueError(
+                f"this policy takes observations of shape ({self.spaces['obs_dim']},) "
+                f"or (B, {self.spaces['obs_dim']}), got {obs.shape}"
+            )
         return self.actor.act(self.params, obs, self.rng, self.deterministic)
 
     def __call__(self, obs):

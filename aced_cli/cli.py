@@ -14,8 +14,12 @@ import typer
 
 from .config import DEFAULTS, flag_of, help_of
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
-                  help="ACED: actor-critic with generalized energy distance (NeurIPS 2020), in pure NumPy.")
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    help="ACED: actor-critic with generalized energy distance (NeurIPS 2020), in pure NumPy.",
+)
 
 
 class UserError(Exception):
@@ -70,10 +74,15 @@ def train(
     eval_episodes: int = _opt("eval_episodes"),
     checkpoint_every: int = _opt("checkpoint_every"),
     threads: int = _opt("threads"),
-    out: Optional[Path] = typer.Option(None, help="run folder (default runs/<env>-<policy>-<reg>-<phi>-s<seed>-<time>)"),
+    out: Optional[Path] = typer.Option(
+        None, help="run folder (default runs/<env>-<policy>-<reg>-<phi>-s<seed>-<time>)"
+    ),
     resume: Optional[Path] = typer.Option(None, help="continue the run in this folder (with --steps: the new total)"),
-    force: bool = typer.Option(False, "--force", help="overwrite a run folder that holds a run; allow a replay "
-                               "buffer larger than half the free memory"),
+    force: bool = typer.Option(
+        False,
+        "--force",
+        help="overwrite a run folder that holds a run; allow a replay buffer larger than half the free memory",
+    ),
     quiet: bool = typer.Option(False, "--quiet", help="print nothing while training"),
 ):
     """Train ACED on a Gymnasium environment (the paper's settings unless a flag says otherwise)."""
@@ -89,19 +98,43 @@ def train(
         given = [name for name in ctx.params if name not in allowed and _on_command_line(ctx, name)]
         if given:
             flags = ", ".join(flag_of(g) for g in given)
-            raise UserError(f"--resume continues a run with its own settings; only --steps, --threads and "
-                            f"--quiet may go with it, not {flags}")
+            raise UserError(
+                f"--resume continues a run with its own settings; only --steps, --threads and "
+                f"--quiet may go with it, not {flags}"
+            )
         # the process settings (BLAS threads, allocator, flush-to-zero) are the command's, not the library's
         with process_settings(resume_threads(resume, threads)):
-            resume_run(resume, steps=steps if _on_command_line(ctx, "steps") else None, quiet=quiet,
-                       threads=threads or None)
+            resume_run(
+                resume, steps=steps if _on_command_line(ctx, "steps") else None, quiet=quiet, threads=threads or None
+            )
         return
-    config = TrainConfig(env=env, policy=policy, reg=reg, phi=phi, joint=joint, joint_samples=joint_samples,
-                         atoms=atoms, noise_dim=noise_dim, n_samples=n_samples, n_q=n_q, alpha=alpha.strip().lower(),
-                         target_std=target_std, steps=steps, seed=seed, learning_starts=learning_starts,
-                         batch_size=batch_size, hidden=_parse_hidden(hidden), lr=lr, buffer_size=buffer_size,
-                         gamma=gamma, tau=tau, eval_every=eval_every, eval_episodes=eval_episodes,
-                         checkpoint_every=checkpoint_every, threads=threads)
+    config = TrainConfig(
+        env=env,
+        policy=policy,
+        reg=reg,
+        phi=phi,
+        joint=joint,
+        joint_samples=joint_samples,
+        atoms=atoms,
+        noise_dim=noise_dim,
+        n_samples=n_samples,
+        n_q=n_q,
+        alpha=alpha.strip().lower(),
+        target_std=target_std,
+        steps=steps,
+        seed=seed,
+        learning_starts=learning_starts,
+        batch_size=batch_size,
+        hidden=_parse_hidden(hidden),
+        lr=lr,
+        buffer_size=buffer_size,
+        gamma=gamma,
+        tau=tau,
+        eval_every=eval_every,
+        eval_episodes=eval_episodes,
+        checkpoint_every=checkpoint_every,
+        threads=threads,
+    )
     with process_settings(config.threads):
         run_training(config, out=out, force=force, quiet=quiet)
 
@@ -114,12 +147,17 @@ def eval_(
     stochastic: bool = typer.Option(False, "--stochastic", help="sample actions instead of the deterministic mode"),
     env: Optional[str] = typer.Option(None, help="evaluate on another env id (its spaces must match the checkpoint's)"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object instead of a table"),
-    video: Optional[Path] = typer.Option(None, help="also render the episodes to FILE.mp4 or FILE.gif, headless "
-                                         "(needs aced-cli[video]); the returns are those of the recorded episodes"),
+    video: Optional[Path] = typer.Option(
+        None,
+        help="also render the episodes to FILE.mp4 or FILE.gif, headless "
+        "(needs aced-cli[video]); the returns are those of the recorded episodes",
+    ),
     video_episodes: int = typer.Option(0, help="episodes to record (0: --episodes)"),
     video_size: str = typer.Option("320x240", help="frame size WIDTHxHEIGHT of a MuJoCo env"),
-    fps: float = typer.Option(30.0, help="frames per second of the video: every k-th step is rendered, k chosen "
-                              "so the video plays near real time"),
+    fps: float = typer.Option(
+        30.0,
+        help="frames per second of the video: every k-th step is rendered, k chosen so the video plays near real time",
+    ),
 ):
     """Evaluate a saved policy: mean and spread of its episode returns (and a video of them with --video)."""
     import numpy as np
@@ -154,8 +192,10 @@ def eval_(
     else:
         gym_env = make_env(env_id)
     if space_signature(gym_env) != policy.spaces:
-        raise UserError(f"environment '{env_id}' has spaces {space_signature(gym_env)}, "
-                        f"but the checkpoint was trained on {policy.spaces}")
+        raise UserError(
+            f"environment '{env_id}' has spaces {space_signature(gym_env)}, "
+            f"but the checkpoint was trained on {policy.spaces}"
+        )
     scaler = ActionScaler(gym_env.action_space.low, gym_env.action_space.high)
     if video is not None:
         render_fps = gym_env.metadata.get("render_fps") or fps
@@ -166,13 +206,25 @@ def eval_(
             raise UserError(f"environment '{env_id}' {exc}") from None
         gym_env.close()  # frees the GL context now, while the modules its finalizer needs are alive
         vd.write(video, frames, render_fps / every)
-        recorded = {"file": str(video), "frames": len(frames), "width": int(frames[0].shape[1]),
-                    "height": int(frames[0].shape[0]), "fps": render_fps / every, "every": every,
-                    "gl": backend, "lengths": lengths}
+        recorded = {
+            "file": str(video),
+            "frames": len(frames),
+            "width": int(frames[0].shape[1]),
+            "height": int(frames[0].shape[0]),
+            "fps": render_fps / every,
+            "every": every,
+            "gl": backend,
+            "lengths": lengths,
+        }
     else:
         returns = evaluate(policy.normalized, gym_env, scaler, episodes, seed=seed)
-    result = {"env": env_id, "episodes": episodes, "mean_return": float(np.mean(returns)),
-              "std_return": float(np.std(returns)), "returns": [float(r) for r in returns]}
+    result = {
+        "env": env_id,
+        "episodes": episodes,
+        "mean_return": float(np.mean(returns)),
+        "std_return": float(np.std(returns)),
+        "returns": [float(r) for r in returns],
+    }
     if recorded is not None:
         result["video"] = recorded
     if as_json:
@@ -184,13 +236,21 @@ def eval_(
     table = Table(title=f"aced eval: {checkpoint}")
     for col in ("env", "episodes", "mode", "mean return", "std", "min", "max"):
         table.add_column(col)
-    table.add_row(env_id, str(episodes), "stochastic" if stochastic else "deterministic",
-                  f"{result['mean_return']:.1f}", f"{result['std_return']:.1f}",
-                  f"{np.min(returns):.1f}", f"{np.max(returns):.1f}")
+    table.add_row(
+        env_id,
+        str(episodes),
+        "stochastic" if stochastic else "deterministic",
+        f"{result['mean_return']:.1f}",
+        f"{result['std_return']:.1f}",
+        f"{np.min(returns):.1f}",
+        f"{np.max(returns):.1f}",
+    )
     Console().print(table)
     if recorded is not None:
-        print(f"video: {video} ({recorded['frames']} frames, {recorded['width']}x{recorded['height']}, "
-              f"{recorded['fps']:.3g} fps, every {every} step{'s' * (every > 1)}, MuJoCo GL: {backend})")
+        print(
+            f"video: {video} ({recorded['frames']} frames, {recorded['width']}x{recorded['height']}, "
+            f"{recorded['fps']:.3g} fps, every {every} step{'s' * (every > 1)}, MuJoCo GL: {backend})"
+        )
 
 
 def _bandit_opt(name: str):
@@ -214,8 +274,12 @@ def bandit(
     smoothing: float = _bandit_opt("smoothing"),
     seed: int = _bandit_opt("seed"),
     grid: int = _bandit_opt("grid"),
-    plot: Optional[Path] = typer.Option(None, help="also save the panels as a PNG (needs matplotlib: pip install 'aced-cli\\[plot]')"),
-    as_json: bool = typer.Option(False, "--json", help="print JSON (one object, a list for several alphas) instead of plots"),
+    plot: Optional[Path] = typer.Option(
+        None, help="also save the panels as a PNG (needs matplotlib: pip install 'aced-cli\\[plot]')"
+    ),
+    as_json: bool = typer.Option(
+        False, "--json", help="print JSON (one object, a list for several alphas) instead of plots"
+    ),
 ):
     """The continuous-armed bandit of Figure 1: the exact regularized optimum and a learned policy."""
     from . import bandit as bd
@@ -230,9 +294,17 @@ def bandit(
         if not plot.parent.is_dir():
             raise UserError(f"cannot write the plot '{plot}': the folder '{plot.parent}' does not exist")
     try:
-        config = bd.BanditConfig(reward=reward.strip().lower(), phi=phi, reg=reg.strip().lower(),
-                                 alphas=bd.parse_alphas(alpha), policy=policy.strip().lower(),
-                                 steps=steps, smoothing=smoothing, grid=grid, seed=seed)
+        config = bd.BanditConfig(
+            reward=reward.strip().lower(),
+            phi=phi,
+            reg=reg.strip().lower(),
+            alphas=bd.parse_alphas(alpha),
+            policy=policy.strip().lower(),
+            steps=steps,
+            smoothing=smoothing,
+            grid=grid,
+            seed=seed,
+        )
     except ValueError as exc:
         raise UserError(str(exc)) from None
     panels = bd.run(config)
@@ -252,30 +324,49 @@ def bandit(
     for col in ("alpha", "policy", "E r", "F", "d_phi(pi, u)", "d_phi(learned, exact)"):
         table.add_column(col, justify="right")
     for p in panels:
-        table.add_row(f"{p.alpha:g}", "exact", f"{p.exact.expected_reward:.4f}", f"{p.exact.F:.4f}",
-                      f"{p.d_uniform:.4f}", "")
-        table.add_row("", f"learned {config.policy}", f"{p.learned_reward:.4f}", f"{p.learned_F:.4f}",
-                      f"{p.learned_d_uniform:.4f}", f"{p.d_learned_exact:.4f}")
+        table.add_row(
+            f"{p.alpha:g}", "exact", f"{p.exact.expected_reward:.4f}", f"{p.exact.F:.4f}", f"{p.d_uniform:.4f}", ""
+        )
+        table.add_row(
+            "",
+            f"learned {config.policy}",
+            f"{p.learned_reward:.4f}",
+            f"{p.learned_F:.4f}",
+            f"{p.learned_d_uniform:.4f}",
+            f"{p.d_learned_exact:.4f}",
+        )
     console.print(table)
     worst = max(panels, key=lambda p: p.exact.gap)
-    console.print(f"exact optimum: grid {config.grid}, Frank-Wolfe gap <= {worst.exact.gap:.1e} "
-                  f"(after {worst.exact.iterations} iterations)", markup=False)
+    console.print(
+        f"exact optimum: grid {config.grid}, Frank-Wolfe gap <= {worst.exact.gap:.1e} "
+        f"(after {worst.exact.iterations} iterations)",
+        markup=False,
+    )
     if plot is not None:
         console.print(f"plot: {plot}", markup=False)
+
 
 @app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options": True})
 def sweep(
     ctx: typer.Context,
     envs: str = typer.Option("Hopper-v4", help="comma-separated Gymnasium env ids"),
-    variants: list[str] = typer.Option(["table3"], help="preset or group names, comma-separated (see --list), or "
-                                       "one inline variant NAME='--flag value ...'; repeat the option for several"),
+    variants: list[str] = typer.Option(
+        ["table3"],
+        help="preset or group names, comma-separated (see --list), or "
+        "one inline variant NAME='--flag value ...'; repeat the option for several",
+    ),
     seeds: str = typer.Option("3", help="a count (3: seeds 0, 1, 2) or a comma list of seeds (0,4,7)"),
-    out: Optional[Path] = typer.Option(None, help="sweep folder (default sweeps/<variants>_<envs>); "
-                                       "running the same command again resumes it"),
+    out: Optional[Path] = typer.Option(
+        None, help="sweep folder (default sweeps/<variants>_<envs>); running the same command again resumes it"
+    ),
     jobs: int = typer.Option(0, help="runs at once in the local pool (0: the usable cores / --threads)"),
     threads: int = typer.Option(1, help="BLAS threads of each run (and its Ray num_cpus)"),
-    ray: Optional[str] = typer.Option(None, "--ray", help="run each run as a Ray task: a cluster ADDRESS, 'auto', "
-                                      "or 'local' (a Ray instance started here for the sweep); needs aced-cli[ray]"),
+    ray: Optional[str] = typer.Option(
+        None,
+        "--ray",
+        help="run each run as a Ray task: a cluster ADDRESS, 'auto', "
+        "or 'local' (a Ray instance started here for the sweep); needs aced-cli[ray]",
+    ),
     list_: bool = typer.Option(False, "--list", help="print the variant presets and groups, then exit"),
     dry_run: bool = typer.Option(False, "--dry-run", help="print each run, its state and command, then exit"),
     quiet: bool = typer.Option(False, "--quiet", help="print only the final table"),
@@ -317,8 +408,9 @@ def sweep(
     if dry_run:
         for s in specs:
             sw.inspect(s)
-            console.print(f"{s.name:<45} {s.state:<8} aced {' '.join(sw.command(s, threads)[3:])}", markup=False,
-                          soft_wrap=True)
+            console.print(
+                f"{s.name:<45} {s.state:<8} aced {' '.join(sw.command(s, threads)[3:])}", markup=False, soft_wrap=True
+            )
         return
     with sw.lock(out):
         sw.write_grid(out, env_ids, chosen, sorted({s.seed for s in specs}), common)
@@ -376,10 +468,15 @@ def report(
 def plot(
     dirs: list[Path] = typer.Argument(..., help="run folders, sweep folders, or folders holding them"),
     out: Optional[Path] = typer.Option(None, help="write a PNG (needs matplotlib); without it, plot in the terminal"),
-    metric: str = typer.Option("eval", help="eval (evaluation return), train (training episode return), "
-                               "alpha, regularizer, grad-ratio or param-grad-ratio"),
+    metric: str = typer.Option(
+        "eval",
+        help="eval (evaluation return), train (training episode return), "
+        "alpha, regularizer, grad-ratio or param-grad-ratio",
+    ),
     x: str = typer.Option("steps", "--x", help="x axis: steps (environment steps) or time (wall time)"),
-    ci: bool = typer.Option(False, "--ci", help="band: 95% bootstrap interval of the mean instead of the std over seeds"),
+    ci: bool = typer.Option(
+        False, "--ci", help="band: 95% bootstrap interval of the mean instead of the std over seeds"
+    ),
     title: str = typer.Option("", help="title of the figure"),
 ):
     """Learning curves: one panel per env, the mean over seeds of each variant with a band."""
@@ -444,8 +541,9 @@ def info(run: Path = typer.Argument(..., help="a run folder")):
         table.add_row("evaluations", f"{len(evals)}, every {r.config.eval_every:,} steps")
         table.add_row("best eval", f"{best[1]:,.1f} at step {best[0]:,}")
         table.add_row("last eval", f"{evals[-1][1]:,.1f} at step {evals[-1][0]:,}")
-        table.add_row("curve", f"{sparkline([e[1] for e in evals])}  ({min(e[1] for e in evals):,.0f} to "
-                      f"{best[1]:,.0f})")
+        table.add_row(
+            "curve", f"{sparkline([e[1] for e in evals])}  ({min(e[1] for e in evals):,.0f} to {best[1]:,.0f})"
+        )
     else:
         table.add_row("evaluations", "none yet")
     can_resume = (run / "checkpoint.npz").exists() and (run / "buffer.npz").exists()
@@ -459,8 +557,11 @@ def info(run: Path = typer.Argument(..., help="a run folder")):
     if (run / "best.npz").exists():
         table.add_row("evaluate", f"aced eval {run / 'best.npz'}")
     defaults = DEFAULTS.to_dict()
-    changed = [f"{flag_of(k)} {format_value(v)}" for k, v in r.config.to_dict().items()
-               if k not in ("env", "seed", "steps", "threads") and v != defaults[k]]
+    changed = [
+        f"{flag_of(k)} {format_value(v)}"
+        for k, v in r.config.to_dict().items()
+        if k not in ("env", "seed", "steps", "threads") and v != defaults[k]
+    ]
     table.add_row("settings", " ".join(changed) if changed else "the defaults")
     console.print(table)
 
@@ -486,9 +587,14 @@ def bench(
     if steps < 1 or updates < 1:
         raise UserError("--steps and --updates must be at least 1")
     err = Console(stderr=True)
-    results = benchmark.run(env, steps=steps, threads=threads, updates=updates, memory=memory,
-                            progress=None if as_json else lambda label: err.print(f"measuring {label} ...",
-                                                                                  highlight=False))
+    results = benchmark.run(
+        env,
+        steps=steps,
+        threads=threads,
+        updates=updates,
+        memory=memory,
+        progress=None if as_json else lambda label: err.print(f"measuring {label} ...", highlight=False),
+    )
     if as_json:
         print(json.dumps(results, indent=2))
     else:
@@ -510,8 +616,16 @@ def main(argv: list[str] | None = None) -> int:
         app(args=argv, prog_name="aced")
     except SystemExit as exc:
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
-    except (UserError, ConfigError, RunError, EnvError, CheckpointError, SweepError, VariantError,
-            RunFolderError) as exc:
+    except (
+        UserError,
+        ConfigError,
+        RunError,
+        EnvError,
+        CheckpointError,
+        SweepError,
+        VariantError,
+        RunFolderError,
+    ) as exc:
         print(f"aced: error: {exc}", file=sys.stderr)
         return 2
     except TrainingInterrupted as exc:
@@ -524,6 +638,7 @@ def main(argv: list[str] | None = None) -> int:
         print("aced: interrupted", file=sys.stderr)
         return 130
     return 0
+
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())

@@ -20,19 +20,30 @@ def _f(default, help: str):
 @dataclass(frozen=True)
 class TrainConfig:
     env: str = _f("Hopper-v4", "Gymnasium environment id (module:EnvId for your own registered envs)")
-    policy: str = _f("dm", "policy architecture: dm (Dirac mixture), sg (squashed Gaussian), nf (normalizing flow), "
-                           "nn (noisy net), gm (generator)")
-    reg: str = _f("ged", "regularizer: ged, internal (pair term only), gmd (Gini mean difference), entropy (SAC; "
-                         "needs sg or nf), none")
+    policy: str = _f(
+        "dm",
+        "policy architecture: dm (Dirac mixture), sg (squashed Gaussian), nf (normalizing flow), "
+        "nn (noisy net), gm (generator)",
+    )
+    reg: str = _f(
+        "ged",
+        "regularizer: ged, internal (pair term only), gmd (Gini mean difference), entropy (SAC; needs sg or nf), none",
+    )
     phi: str = _f("power-0.25", "GED kernel phi: power-K (0<K<1), log, log1p-K, frac-K, exp-K (K>0)")
-    joint: bool = _f(False, "the joint form -d_phi^2 of the regularizer (Table 2, row 1) instead of the "
-                            "per-dimension one (row 2, the paper's choice)")
+    joint: bool = _f(
+        False,
+        "the joint form -d_phi^2 of the regularizer (Table 2, row 1) instead of the "
+        "per-dimension one (row 2, the paper's choice)",
+    )
     joint_samples: int = _f(16, "with --joint: uniform draws per state of its Monte Carlo uniform term")
     atoms: int = _f(32, "atoms per action dimension of the dm policy")
     noise_dim: int = _f(0, "noise dimension of the gm policy (0: the action dimension)")
     n_samples: int = _f(2, "actions sampled per state for the regularizer and the Q averages (N >= 2)")
-    n_q: int = _f(0, "of the N samples, how many the critics score in the actor objective and the target "
-                   "(0: all N, the paper's choice); fewer is also unbiased and cheaper, the regularizer always uses all N")
+    n_q: int = _f(
+        0,
+        "of the N samples, how many the critics score in the actor objective and the target "
+        "(0: all N, the paper's choice); fewer is also unbiased and cheaper, the regularizer always uses all N",
+    )
     alpha: str = _f("auto", "regularization weight: 'auto' (tuned towards the target) or a number >= 0")
     target_std: float = _f(0.09, "automatic alpha: target F is that of tanh(std * Z), Z ~ N(0, I)")
     steps: int = _f(200_000, "total environment steps")
@@ -46,7 +57,9 @@ class TrainConfig:
     tau: float = _f(0.005, "Polyak averaging rate of the target critics")
     eval_every: int = _f(5_000, "evaluate every this many steps (0: never)")
     eval_episodes: int = _f(10, "episodes per evaluation (deterministic policy)")
-    checkpoint_every: int = _f(50_000, "also save checkpoint.npz and buffer.npz every this many steps (0: only at evaluations and the end)")
+    checkpoint_every: int = _f(
+        50_000, "also save checkpoint.npz and buffer.npz every this many steps (0: only at evaluations and the end)"
+    )
     threads: int = _f(0, "BLAS threads (0: leave the library's default)")
 
     @property
@@ -70,7 +83,7 @@ class TrainConfig:
         return d
 
     @classmethod
-    def from_dict(cls, d: dict) -> "TrainConfig":
+    def from_dict(cls, d: dict) -> TrainConfig:
         """The settings of a config.json or a checkpoint, older ones (``RENAMED``) included."""
         known = {f.name for f in dataclasses.fields(cls)}
         d = {RENAMED.get(k, k): v for k, v in d.items()}
@@ -108,8 +121,9 @@ def validate(config: TrainConfig) -> None:
     if config.reg not in REGULARIZERS:
         raise ConfigError(f"unknown regularizer '{config.reg}': choose one of {', '.join(REGULARIZERS)}")
     if config.reg == "entropy" and config.policy not in DENSITY_POLICIES:
-        raise ConfigError(f"the entropy regularizer (SAC) needs a density: use it with --policy "
-                          f"{' or '.join(DENSITY_POLICIES)}")
+        raise ConfigError(
+            f"the entropy regularizer (SAC) needs a density: use it with --policy {' or '.join(DENSITY_POLICIES)}"
+        )
     if config.atoms < 1:
         raise ConfigError(f"--atoms must be at least 1, got {config.atoms}")
     if config.noise_dim < 0:
@@ -124,8 +138,9 @@ def validate(config: TrainConfig) -> None:
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
     if config.n_samples < 2 and config.reg in ("ged", "internal", "gmd"):
-        raise ConfigError(f"--n must be at least 2 (the regularizer needs a pair of samples per state), "
-                          f"got {config.n_samples}")
+        raise ConfigError(
+            f"--n must be at least 2 (the regularizer needs a pair of samples per state), got {config.n_samples}"
+        )
     if config.n_samples < 1:
         raise ConfigError(f"--n must be at least 1, got {config.n_samples}")
     if not 0 <= config.n_q <= config.n_samples:
@@ -139,15 +154,21 @@ def validate(config: TrainConfig) -> None:
             raise ConfigError(f"--alpha must be 'auto' or a number >= 0, got {config.alpha}")
     if config.seed < 0:
         raise ConfigError(f"--seed must be a non-negative integer, got {config.seed}")
-    positive = {"steps": config.steps, "batch_size": config.batch_size, "buffer_size": config.buffer_size,
-                "eval_episodes": config.eval_episodes}
+    positive = {
+        "steps": config.steps,
+        "batch_size": config.batch_size,
+        "buffer_size": config.buffer_size,
+        "eval_episodes": config.eval_episodes,
+    }
     for name, value in positive.items():
         if value < 1:
             raise ConfigError(f"{flag_of(name)} must be at least 1, got {value}")
     if not config.hidden or any(h < 1 for h in config.hidden):
         raise ConfigError(f"--hidden must list positive layer widths, got {config.hidden}")
     if config.learning_starts < 0 or config.learning_starts > config.steps:
-        raise ConfigError(f"--learning-starts ({config.learning_starts}) must be between 0 and --steps ({config.steps})")
+        raise ConfigError(
+            f"--learning-starts ({config.learning_starts}) must be between 0 and --steps ({config.steps})"
+        )
     if config.eval_every < 0:
         raise ConfigError(f"--eval-every must be >= 0 (0 turns evaluation off), got {config.eval_every}")
     for name in ("lr", "target_std"):

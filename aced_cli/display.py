@@ -21,10 +21,16 @@ class Reporter:
             from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
             self.progress = Progress(
-                TextColumn("[bold]{task.completed:>8,}/{task.total:,}"), BarColumn(),
-                TextColumn("{task.fields[rate]:>6.0f} steps/s"), TimeRemainingColumn(),
-                TextColumn("ep {task.fields[ep]}  eval {task.fields[ev]}  alpha {task.fields[alpha]}  F {task.fields[f]}"),
-                console=console, transient=False)
+                TextColumn("[bold]{task.completed:>8,}/{task.total:,}"),
+                BarColumn(),
+                TextColumn("{task.fields[rate]:>6.0f} steps/s"),
+                TimeRemainingColumn(),
+                TextColumn(
+                    "ep {task.fields[ep]}  eval {task.fields[ev]}  alpha {task.fields[alpha]}  F {task.fields[f]}"
+                ),
+                console=console,
+                transient=False,
+            )
             self.task = self.progress.add_task("train", total=total, rate=0.0, ep="-", ev="-", alpha="-", f="-")
             self.progress.start()
 
@@ -32,18 +38,29 @@ class Reporter:
         if self.quiet:
             return
         fmt = lambda v, spec: "-" if v is None else format(v, spec)  # noqa: E731
-        fields = dict(rate=rate, ep=fmt(train_return, ".1f"), ev=fmt(eval_return, ".1f"),
-                      alpha=fmt(alpha, ".3g"), f=fmt(reg, ".3g"))
+        fields = dict(
+            rate=rate,
+            ep=fmt(train_return, ".1f"),
+            ev=fmt(eval_return, ".1f"),
+            alpha=fmt(alpha, ".3g"),
+            f=fmt(reg, ".3g"),
+        )
         if self.live:
             self.progress.update(self.task, completed=step, **fields)
         elif time.perf_counter() - self.last_plain >= self.plain_every_s or step == self.total:
             self.last_plain = time.perf_counter()
-            self.console.print(f"step {step:>8}/{self.total}  {rate:6.0f} steps/s  episode return {fields['ep']}  "
-                               f"eval {fields['ev']}  alpha {fields['alpha']}  F {fields['f']}", highlight=False, soft_wrap=True)
+            self.console.print(
+                f"step {step:>8}/{self.total}  {rate:6.0f} steps/s  episode return {fields['ep']}  "
+                f"eval {fields['ev']}  alpha {fields['alpha']}  F {fields['f']}",
+                highlight=False,
+                soft_wrap=True,
+            )
 
     def evaluation(self, row: dict, best: float) -> None:
-        self.line(f"eval at step {row['step']}: return {row['eval_return_mean']:.1f} ± "
-                  f"{row['eval_return_std']:.1f} (best {best:.1f})")
+        self.line(
+            f"eval at step {row['step']}: return {row['eval_return_mean']:.1f} ± "
+            f"{row['eval_return_std']:.1f} (best {best:.1f})"
+        )
 
     def line(self, text: str) -> None:
         if not self.quiet:
@@ -53,7 +70,7 @@ class Reporter:
         if self.live:
             self.progress.stop()
 
-    def __enter__(self) -> "Reporter":
+    def __enter__(self) -> Reporter:
         return self
 
     def __exit__(self, *exc) -> bool:
@@ -98,12 +115,16 @@ def summary_table(result):
     table = Table(title="aced train: done", show_header=False)
     best = "best.npz" if result.best_eval_return is not None else "checkpoint.npz"
     fmt = lambda v: "-" if v is None else f"{v:.1f}"  # noqa: E731
-    for name, value in (("steps", f"{result.steps:,}"), ("episodes", str(result.episodes)),
-                        ("best eval return", fmt(result.best_eval_return)),
-                        ("last eval return", fmt(result.last_eval_return)),
-                        ("eval curve", curve(result.evaluations)),
-                        ("time", f"{result.elapsed_s:.0f} s"), ("steps/s", f"{result.steps_per_s:.0f}"),
-                        ("run folder", str(result.run_dir)),
-                        ("evaluate", f"aced eval {result.run_dir / best}")):
+    for name, value in (
+        ("steps", f"{result.steps:,}"),
+        ("episodes", str(result.episodes)),
+        ("best eval return", fmt(result.best_eval_return)),
+        ("last eval return", fmt(result.last_eval_return)),
+        ("eval curve", curve(result.evaluations)),
+        ("time", f"{result.elapsed_s:.0f} s"),
+        ("steps/s", f"{result.steps_per_s:.0f}"),
+        ("run folder", str(result.run_dir)),
+        ("evaluate", f"aced eval {result.run_dir / best}"),
+    ):
         table.add_row(name, value)
     return table

@@ -42,13 +42,17 @@ def check_spaces(env, env_id: str) -> None:
     from gymnasium import spaces
 
     if not isinstance(env.action_space, spaces.Box):
-        raise EnvError(f"environment '{env_id}' has a {type(env.action_space).__name__} action space; "
-                       "ACED needs continuous (Box) actions")
+        raise EnvError(
+            f"environment '{env_id}' has a {type(env.action_space).__name__} action space; "
+            "ACED needs continuous (Box) actions"
+        )
     if not (np.all(np.isfinite(env.action_space.low)) and np.all(np.isfinite(env.action_space.high))):
         raise EnvError(f"environment '{env_id}' has unbounded actions; ACED needs finite Box bounds")
     if not isinstance(env.observation_space, spaces.Box) or len(env.observation_space.shape) != 1:
-        raise EnvError(f"environment '{env_id}' has observation space {env.observation_space}; "
-                       "ACED needs a flat Box of observations")
+        raise EnvError(
+            f"environment '{env_id}' has observation space {env.observation_space}; "
+            "ACED needs a flat Box of observations"
+        )
 
 
 def space_signature(env) -> dict:

@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache, lru_cache
 
 import numpy as np
 
@@ -250,7 +250,9 @@ def get_phi(name: str | Phi) -> Phi:
         raise ValueError(f"unknown phi '{name}': valid forms are {PHI_FORMS}")
     family, k = match.group(1), float(match.group(2))
     if family == "power" and not 0.0 < k < 1.0:
-        raise ValueError(f"phi '{name}' needs 0 < K < 1 (power-K with K >= 1 is not a valid GED kernel); valid forms are {PHI_FORMS}")
+        raise ValueError(
+            f"phi '{name}' needs 0 < K < 1 (power-K with K >= 1 is not a valid GED kernel); valid forms are {PHI_FORMS}"
+        )
     if k <= 0.0 or not math.isfinite(k):
         raise ValueError(f"phi '{name}' needs K > 0; valid forms are {PHI_FORMS}")
     return _FAMILIES[family](f"{family}-{match.group(2)}", k)
@@ -297,7 +299,9 @@ def _check_actions(actions, dtype=np.float64) -> np.ndarray:
     if a.ndim != 3:
         raise ValueError(f"actions must have shape (N, B, n), got {a.shape}")
     if a.shape[0] < 2:
-        raise ValueError(f"the sample-based regularizer needs N >= 2 samples per state (there is no pair), got N = {a.shape[0]}")
+        raise ValueError(
+            f"the sample-based regularizer needs N >= 2 samples per state (there is no pair), got N = {a.shape[0]}"
+        )
     return a
 
 
@@ -366,7 +370,9 @@ def regularizer_value_and_grad(
         value += n_dim * phi.uniform_pair_mean()
     else:
         if rng is None:
-            raise ValueError("the joint regularizer (per_dim=False) estimates its uniform term by Monte Carlo: pass rng")
+            raise ValueError(
+                "the joint regularizer (per_dim=False) estimates its uniform term by Monte Carlo: pass rng"
+            )
         if n_uniform < 1:
             raise ValueError(f"n_uniform must be >= 1, got {n_uniform}")
         u = rng.uniform(-1.0, 1.0, size=(n_uniform, batch, n_dim))
@@ -379,8 +385,9 @@ def regularizer_value_and_grad(
     return value, grad
 
 
-def internal_energy_value_and_grad(actions: np.ndarray, phi: str | Phi, per_dim: bool = True,
-                                   need_grad: bool = True, dtype=np.float64) -> tuple[np.ndarray, np.ndarray | None]:
+def internal_energy_value_and_grad(
+    actions: np.ndarray, phi: str | Phi, per_dim: bool = True, need_grad: bool = True, dtype=np.float64
+) -> tuple[np.ndarray, np.ndarray | None]:
     """The pair term alone, E_{a,a'~q} g(a, a') ("internal energy", paper Sec. 5.3).
 
     actions: (N, B, n). Returns values (B,), grads (N, B, n) (None if not need_grad).
@@ -407,7 +414,7 @@ def gmd_value_and_grad(actions: np.ndarray, per_dim: bool = True, dtype=np.float
     return value, _to_samples(dpair, n_samples, scale)
 
 
-@lru_cache(maxsize=None)
+@cache
 def joint_pair_constant(phi: Phi, n_dim: int) -> float:
     """E_{y,y'~u} phi(||y - y'||^2) on [-1, 1]^n: exact for n = 1, else a fixed-seed
     Monte Carlo over 2^21 pairs (standard error below 1e-3 of the value), computed once."""
@@ -480,7 +487,7 @@ def target_value(phi: str | Phi, n: int, std: float = 0.09, reg: str = "ged") ->
     return n * _target_value_1d(get_phi(phi), float(std), reg)
 
 
-@lru_cache(maxsize=None)
+@cache
 def joint_target_value(phi: str | Phi, n: int, std: float = 0.09, reg: str = "ged") -> float:
     """T of the joint forms, for the law of tanh(std Z), Z ~ N(0, I_n): ``ged`` -d_phi^2(q, u) =
     E phi(||a - a'||^2 + eps) - 2 E phi(||a - y||^2) + C_joint (y ~ u); ``internal`` its first term;
@@ -516,7 +523,7 @@ def _target_nodes():
     return zs, wz / math.sqrt(2.0 * math.pi), 0.5 * (tl + 1.0), 0.5 * wl
 
 
-@lru_cache(maxsize=None)
+@cache
 def _target_value_1d(phi: Phi, std: float, reg: str = "ged") -> float:
     """One dimension: E phi((a - a')^2 + eps) - 2 E m(a) + C for a, a' iid tanh(std Z).
 

@@ -85,20 +85,26 @@ def _load() -> None:
     except ImportError:  # not installed, or an installed numba that refuses this NumPy
         return
     f4, vec, mat, cube = numba.float32, numba.float32[::1], numba.float32[:, ::1], numba.float32[:, :, ::1]
-    signatures = {"adam": (_adam, numba.void(vec, vec, vec, vec, f4, f4, f4, f4, f4, f4, f4, f4)),
-                  "bias_relu": (_bias_relu, numba.void(cube, cube)),
-                  "relu_backward_rows": (_relu_backward_rows, numba.void(mat, numba.intp[::1], mat)),
-                  "polyak": (_polyak, numba.void(vec, vec, f4, f4)),
-                  "power_pairs": (_power_pairs, numba.void(mat, numba.boolean, f4, f4, f4, numba.boolean,
-                                                           vec, mat, mat))}
+    signatures = {
+        "adam": (_adam, numba.void(vec, vec, vec, vec, f4, f4, f4, f4, f4, f4, f4, f4)),
+        "bias_relu": (_bias_relu, numba.void(cube, cube)),
+        "relu_backward_rows": (_relu_backward_rows, numba.void(mat, numba.intp[::1], mat)),
+        "polyak": (_polyak, numba.void(vec, vec, f4, f4)),
+        "power_pairs": (_power_pairs, numba.void(mat, numba.boolean, f4, f4, f4, numba.boolean, vec, mat, mat)),
+    }
     try:
         # compiled here, at the first use, for the one signature each (or loaded from the disk cache);
         # error_model="numpy": IEEE division as in NumPy, with no per-element zero check in the loops
-        compiled = {name: numba.njit(sig, cache=True, nogil=True, error_model="numpy")(fn)
-                    for name, (fn, sig) in signatures.items()}
+        compiled = {
+            name: numba.njit(sig, cache=True, nogil=True, error_model="numpy")(fn)
+            for name, (fn, sig) in signatures.items()
+        }
     except Exception as exc:  # a numba that cannot compile here: the NumPy code still can
-        warnings.warn(f"numba {numba.__version__} could not compile the fused kernels ({exc}); "
-                      "using NumPy instead", RuntimeWarning, stacklevel=3)
+        warnings.warn(
+            f"numba {numba.__version__} could not compile the fused kernels ({exc}); using NumPy instead",
+            RuntimeWarning,
+            stacklevel=3,
+        )
         return
     _loaded = SimpleNamespace(version=numba.__version__, **compiled)
 
@@ -135,8 +141,20 @@ def adam_update(p, g, m, v, t, lr, beta1, beta2, eps):
     k = for_arrays(p, g, m, v) if p.shape == g.shape else None
     if k is None:
         return _reference["nn.adam_update"](p, g, m, v, t, lr, beta1, beta2, eps)
-    k.adam(p.reshape(-1), g.reshape(-1), m.reshape(-1), v.reshape(-1), _f32(beta1), _f32(1 - beta1),
-           _f32(beta2), _f32(1 - beta2), _f32(1 - beta1**t), _f32(1 - beta2**t), _f32(lr), _f32(eps))
+    k.adam(
+        p.reshape(-1),
+        g.reshape(-1),
+        m.reshape(-1),
+        v.reshape(-1),
+        _f32(beta1),
+        _f32(1 - beta1),
+        _f32(beta2),
+        _f32(1 - beta2),
+        _f32(1 - beta1**t),
+        _f32(1 - beta2**t),
+        _f32(lr),
+        _f32(eps),
+    )
 
 
 def polyak_array(target, online, tau):

@@ -74,13 +74,21 @@ def dense_backward(
     """
     dx = dW = db = None
     if input_grad:
-        dx = np.matmul(dy, np.swapaxes(W, -1, -2))
+        dx = times_transpose(dy, W)
         if dx.ndim > x.ndim:  # input broadcast over the ensemble
             dx = dx.sum(axis=0)
     if param_grads:
         dW = np.matmul(np.swapaxes(x, -1, -2), dy)
         db = dy.sum(axis=-2, keepdims=W.ndim == 3)
     return dx, dW, db
+
+
+def times_transpose(dy: np.ndarray, W: np.ndarray) -> np.ndarray:
+    """dy W^T. For a one-output layer (a critic's last) that is an outer product, which a
+    broadcast multiply computes faster than a matmul of inner size 1."""
+    if W.shape[-1] == 1:
+        return dy * np.swapaxes(W, -1, -2)
+    return np.matmul(dy, np.swapaxes(W, -1, -2))
 
 
 def bias_relu(y: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -136,8 +144,7 @@ def backward(
     return d, grads
 
 
-def backward_input_selected(params: Params, cache: list[np.ndarray], member: np.ndarray,
-                            dy: np.ndarray) -> np.ndarray:
+def backward_input_selected(params: Params, cache: list[np.ndarray], member: np.ndarray, dy: np.ndarray) -> np.ndarray:
     """dL/dx of a stacked ensemble whose output gradient is nonzero for one member per row.
 
     x: (R, in), shared by the E members; member: (R,) ints, the member whose output
@@ -151,7 +158,7 @@ def backward_input_selected(params: Params, cache: list[np.ndarray], member: np.
         rows = np.flatnonzero(member == e)
         d = dy[rows]
         for i in reversed(range(n)):
-            d = np.matmul(d, params[f"W{i}"][e].T)
+            d = times_transpose(d, params[f"W{i}"][e])
             if i > 0:  # through the ReLU mask of this member's rows
                 d = relu_backward_rows(cache[i][e], rows, d)
         dx[rows] = d
@@ -169,8 +176,7 @@ class Adam:
     count ``t``; ``state_dict`` turns it into plain arrays for checkpoints.
     """
 
-    def __init__(self, params: Params, lr: float = 3e-4, beta1: float = 0.9,
-                 beta2: float = 0.999, eps: float = 1e-8):
+    def __init__(self, params: Params, lr: float = 3e-4, beta1: float = 0.9, beta2: float = 0.999, eps: float = 1e-8):
         self.lr, self.beta1, self.beta2, self.eps = lr, beta1, beta2, eps
         self.m = {k: np.zeros_like(p) for k, p in params.items()}
         self.v = {k: np.zeros_like(p) for k, p in params.items()}
@@ -201,8 +207,17 @@ class Adam:
         self.t = int(state["t"])
 
 
-def adam_update(p: np.ndarray, g: np.ndarray, m: np.ndarray, v: np.ndarray, t: int,
-                lr: float, beta1: float, beta2: float, eps: float) -> None:
+def adam_update(
+    p: np.ndarray,
+    g: np.ndarray,
+    m: np.ndarray,
+    v: np.ndarray,
+    t: int,
+    lr: float,
+    beta1: float,
+    beta2: float,
+    eps: float,
+) -> None:
     """Adam's step t on one parameter array p with gradient g, in place on p, m and v.
 
     The scalars are Python floats, so that float32 arrays stay float32 (NEP 50).
@@ -237,4 +252,4 @@ def flatten(prefix: str, arrays: dict[str, np.ndarray]) -> dict[str, np.ndarray]
 def unflatten(prefix: str, flat: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """Inverse of ``flatten``: the entries under ``prefix/``, as copies."""
     head = prefix + "/"
-    return {k[len(head):]: np.array(v) for k, v in flat.items() if k.startswith(head)}
+    return {k[len(head) :]: np.array(v) for k, v in flat.items() if k.startswith(head)}

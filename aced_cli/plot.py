@@ -47,8 +47,16 @@ def _series(run: Run, column: str, xcol: str) -> tuple[np.ndarray, np.ndarray]:
     return x, y
 
 
-def curve(env: str, name: str, runs: list[Run], metric: str = "eval", x: str = "steps", band: str = "std",
-          points: int = 200, seed: int = 0) -> Curve | None:
+def curve(
+    env: str,
+    name: str,
+    runs: list[Run],
+    metric: str = "eval",
+    x: str = "steps",
+    band: str = "std",
+    points: int = 200,
+    seed: int = 0,
+) -> Curve | None:
     """The mean over ``runs`` of one metric and its band, on a grid of their x values."""
     column, xcol = METRICS[metric][0], XAXES[x][0]
     series = [s for s in (_series(r, column, xcol) for r in runs) if s[0].size]
@@ -87,8 +95,9 @@ def curves(grouped: dict, metric: str = "eval", x: str = "steps", band: str = "s
     return [c for c in out if c is not None]
 
 
-def save_png(found: list[Curve], path, metric: str = "eval", x: str = "steps", band: str = "std",
-             title: str = "") -> None:
+def save_png(
+    found: list[Curve], path, metric: str = "eval", x: str = "steps", band: str = "std", title: str = ""
+) -> None:
     """One matplotlib panel per env: each variant's mean line and its band."""
     try:
         from matplotlib.figure import Figure  # the OO API: no pyplot, no backend state
@@ -114,7 +123,7 @@ def save_png(found: list[Curve], path, metric: str = "eval", x: str = "steps", b
             ax.xaxis.set_major_formatter(EngFormatter(sep=""))  # 200k, not 200000
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="best", title=band_text, title_fontsize=8)
-    for ax in axes[len(envs):]:
+    for ax in axes[len(envs) :]:
         ax.set_visible(False)
     if title:
         fig.suptitle(title, fontsize=10)
@@ -138,10 +147,10 @@ def text_panels(found: list[Curve], width: int = 64, height: int = 14, metric: s
         hi = max(np.nanmax(c.hi) for c in mine)
         x0 = min(c.x.min() for c in mine)
         x1 = max(c.x.max() for c in mine)
-        span_y, span_x = (hi - lo) or 1.0, (x1 - x0) or 1.0
+        span_y = (hi - lo) or 1.0
         grid = [[(" ", None)] * width for _ in range(height)]
 
-        def row(v):
+        def row(v, lo=lo, span_y=span_y):
             return height - 1 - int(round((v - lo) / span_y * (height - 1)))
 
         for c in mine:

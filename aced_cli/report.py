@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import re
 from dataclasses import dataclass, field
 
@@ -22,19 +21,53 @@ from .variants import Variant, label
 # Table 3 of the paper: best evaluation return within 200k steps of ACED over SAC's, in percent,
 # 6 seeds each, on the MuJoCo -v2 envs (ours are -v4: same bodies, another simulator version).
 PAPER_TABLE3 = {
-    "dm-log": {"HalfCheetah": 119.8, "Ant": 128.6, "Walker2d": 109.6, "Swimmer": 76.3, "Hopper": 96.3,
-               "Humanoid": 117.5, "average": 108.0},
-    "sg-log": {"HalfCheetah": 121.2, "Ant": 125.4, "Walker2d": 102.8, "Swimmer": 91.9, "Hopper": 97.8,
-               "Humanoid": 123.1, "average": 110.4},
-    "dm-power-0.25": {"HalfCheetah": 116.7, "Ant": 122.2, "Walker2d": 94.9, "Swimmer": 97.5, "Hopper": 113.4,
-                      "Humanoid": 118.7, "average": 110.6},
-    "sg-power-0.25": {"HalfCheetah": 108.5, "Ant": 135.2, "Walker2d": 101.5, "Swimmer": 100.1, "Hopper": 103.6,
-                      "Humanoid": 123.3, "average": 112.0},
-    "average": {"HalfCheetah": 116.6, "Ant": 127.8, "Walker2d": 102.2, "Swimmer": 91.4, "Hopper": 102.8,
-                "Humanoid": 120.6, "average": 110.2},
+    "dm-log": {
+        "HalfCheetah": 119.8,
+        "Ant": 128.6,
+        "Walker2d": 109.6,
+        "Swimmer": 76.3,
+        "Hopper": 96.3,
+        "Humanoid": 117.5,
+        "average": 108.0,
+    },
+    "sg-log": {
+        "HalfCheetah": 121.2,
+        "Ant": 125.4,
+        "Walker2d": 102.8,
+        "Swimmer": 91.9,
+        "Hopper": 97.8,
+        "Humanoid": 123.1,
+        "average": 110.4,
+    },
+    "dm-power-0.25": {
+        "HalfCheetah": 116.7,
+        "Ant": 122.2,
+        "Walker2d": 94.9,
+        "Swimmer": 97.5,
+        "Hopper": 113.4,
+        "Humanoid": 118.7,
+        "average": 110.6,
+    },
+    "sg-power-0.25": {
+        "HalfCheetah": 108.5,
+        "Ant": 135.2,
+        "Walker2d": 101.5,
+        "Swimmer": 100.1,
+        "Hopper": 103.6,
+        "Humanoid": 123.3,
+        "average": 112.0,
+    },
+    "average": {
+        "HalfCheetah": 116.6,
+        "Ant": 127.8,
+        "Walker2d": 102.2,
+        "Swimmer": 91.4,
+        "Hopper": 102.8,
+        "Humanoid": 120.6,
+        "average": 110.2,
+    },
 }
-PAPER_SOURCE = ("Zhou et al., NeurIPS 2020, Table 3: best return within 200k steps, ACED / SAC, "
-                "6 seeds, MuJoCo -v2 envs")
+PAPER_SOURCE = "Zhou et al., NeurIPS 2020, Table 3: best return within 200k steps, ACED / SAC, 6 seeds, MuJoCo -v2 envs"
 
 METRICS = {
     "best": "best evaluation return within the horizon (the paper's metric)",
@@ -58,6 +91,7 @@ class RunScore:
     reached: int  # the last evaluated step within the horizon
     evaluations: int
     horizon: int
+    hours: float | None = None  # wall time of the run up to its last evaluation within the horizon
 
     @property
     def short(self) -> bool:
@@ -75,7 +109,9 @@ def score(run: Run, horizon: int, name: str) -> RunScore:
         auc = float(np.sum((rets[1:] + rets[:-1]) / 2 * np.diff(steps)) / (steps[-1] - steps[0]))
     else:
         auc = float(rets[0])
-    return RunScore(run, name, float(rets.max()), float(rets[-1]), auc, int(steps[-1]), len(evals), horizon)
+    times = [r["time"] for r in run.rows if r.get("time") is not None and int(r["step"]) == int(steps[-1])]
+    hours = times[-1] / 3600.0 if times else None
+    return RunScore(run, name, float(rets.max()), float(rets[-1]), auc, int(steps[-1]), len(evals), horizon, hours)
 
 
 @dataclass
@@ -144,15 +180,21 @@ def group_runs(runs: list[Run], known: list[Variant] | None = None) -> tuple[dic
     """Runs grouped by env and variant (the same settings but the seed): {(env, name): [runs]},
     and the settings that every run shares and that are not the defaults (noted once, not in names)."""
     from .config import DEFAULTS
-
     from .variants import PRESETS
 
     settings = [algorithmic_settings(r.config) for r in runs]
     defaults = algorithmic_settings(DEFAULTS)
     # a setting that some variant sets names the variant; the others (protocol: --eval-every, ...) may be shared
     naming = {k for v in list(PRESETS.values()) + list(known or []) for k in v.overrides}
-    shared = {k: v for k, v in settings[0].items()
-              if k not in naming and all(s[k] == v for s in settings) and v != defaults[k]} if runs else {}
+    shared = (
+        {
+            k: v
+            for k, v in settings[0].items()
+            if k not in naming and all(s[k] == v for s in settings) and v != defaults[k]
+        }
+        if runs
+        else {}
+    )
     names: dict[tuple, str] = {}
     groups: dict[tuple, list[Run]] = {}
     for run, mine in zip(runs, settings):
@@ -165,8 +207,13 @@ def group_runs(runs: list[Run], known: list[Variant] | None = None) -> tuple[dic
     return dict(sorted(groups.items())), shared
 
 
-def build(runs: list[Run], horizon: int = 200_000, metric: str = "best", baseline: str = "sac",
-          known: list[Variant] | None = None) -> Report:
+def build(
+    runs: list[Run],
+    horizon: int = 200_000,
+    metric: str = "best",
+    baseline: str = "sac",
+    known: list[Variant] | None = None,
+) -> Report:
     if metric not in METRICS:
         raise ValueError(f"unknown metric '{metric}': choose one of {', '.join(METRICS)}")
     grouped, shared = group_runs(runs, known)
@@ -209,12 +256,23 @@ def group_rows(report: Report) -> list[list[str]]:
     for g in report.groups:
         seeds = ",".join(map(str, g.seeds))
         reached = min((s.reached for s in g.scores), default=0)
-        rows.append([g.env, g.label, f"{len(g.scores)} ({seeds})", _ms(*g.stats("best")[:2]),
-                     _ms(*g.stats("final")[:2]), _ms(*g.stats("auc")[:2]), f"{reached:,}", g.marks])
+        rows.append(
+            [
+                g.env,
+                g.label,
+                f"{len(g.scores)} ({seeds})",
+                _ms(*g.stats("best")[:2]),
+                _ms(*g.stats("final")[:2]),
+                _ms(*g.stats("auc")[:2]),
+                f"{reached:,}",
+                "-" if g.stats("hours")[0] is None else f"{g.stats('hours')[0]:.2f}",
+                g.marks,
+            ]
+        )
     return rows
 
 
-GROUP_HEADER = ["env", "variant", "seeds", "best", "final", "AUC", "evaluated to", ""]
+GROUP_HEADER = ["env", "variant", "seeds", "best", "final", "AUC", "evaluated to", "hours", ""]
 
 
 def table3_rows(report: Report) -> list[list[str]]:
@@ -252,17 +310,22 @@ def table3_header(report: Report) -> list[str]:
 
 
 def notes(report: Report) -> list[str]:
-    out = [f"best, final, AUC: mean ± std over seeds of the evaluation return; horizon {report.horizon:,} steps.",
-           f"{report.metric}: {METRICS[report.metric]}; the ratio is 100 x the variant's mean over "
-           f"{report.baseline}'s mean, [95% bootstrap interval over seeds] (none below 2 seeds each).",
-           f"paper: {PAPER_SOURCE}."]
+    out = [
+        f"best, final, AUC: mean ± std over seeds of the evaluation return; horizon {report.horizon:,} steps; "
+        "hours: mean wall time to the last evaluation within it.",
+        f"{report.metric}: {METRICS[report.metric]}; the ratio is 100 x the variant's mean over "
+        f"{report.baseline}'s mean, [95% bootstrap interval over seeds] (none below 2 seeds each).",
+        f"paper: {PAPER_SOURCE}.",
+    ]
     if report.shared:
+        from .config import flag_of
         from .variants import format_value
 
-        from .config import flag_of
-
-        out.append("every run: " + ", ".join(f"{flag_of(k)} {format_value(v)}"
-                                             for k, v in report.shared.items()) + " (not the defaults).")
+        out.append(
+            "every run: "
+            + ", ".join(f"{flag_of(k)} {format_value(v)}" for k, v in report.shared.items())
+            + " (not the defaults)."
+        )
     marks = "".join(g.marks for g in report.groups)
     if "†" in marks:
         out.append("† a run of this cell was evaluated for fewer steps than the horizon: its figures stop there.")
@@ -292,16 +355,45 @@ def markdown(report: Report) -> str:
 def to_csv(report: Report) -> str:
     buf = io.StringIO()
     w = csv.writer(buf)
-    w.writerow(["env", "variant", "seeds", "n", "best_mean", "best_std", "final_mean", "final_std", "auc_mean",
-                "auc_std", "evaluated_to", "marks", f"ratio_{report.metric}_pct", "ratio_lo", "ratio_hi",
-                "paper_ratio_pct"])
+    w.writerow(
+        [
+            "env",
+            "variant",
+            "seeds",
+            "n",
+            "best_mean",
+            "best_std",
+            "final_mean",
+            "final_std",
+            "auc_mean",
+            "auc_std",
+            "evaluated_to",
+            "hours_mean",
+            "marks",
+            f"ratio_{report.metric}_pct",
+            "ratio_lo",
+            "ratio_hi",
+            "paper_ratio_pct",
+        ]
+    )
     num = lambda v: "" if v is None else f"{v:.6g}"  # noqa: E731
     for g in report.groups:
         r = report.ratios.get((g.label, g.env), (None, None, None))
         paper = PAPER_TABLE3.get(g.label, {}).get(env_family(g.env))
-        w.writerow([g.env, g.label, " ".join(map(str, g.seeds)), len(g.scores),
-                    *[num(x) for m in ("best", "final", "auc") for x in g.stats(m)[:2]],
-                    min((s.reached for s in g.scores), default=0), g.marks, *map(num, r), num(paper)])
+        w.writerow(
+            [
+                g.env,
+                g.label,
+                " ".join(map(str, g.seeds)),
+                len(g.scores),
+                *[num(x) for m in ("best", "final", "auc") for x in g.stats(m)[:2]],
+                min((s.reached for s in g.scores), default=0),
+                num(g.stats("hours")[0]),
+                g.marks,
+                *map(num, r),
+                num(paper),
+            ]
+        )
     return buf.getvalue()
 
 
@@ -311,18 +403,44 @@ def to_json(report: Report) -> dict:
         return {"mean": mean, "std": std, "n": n}
 
     return {
-        "horizon": report.horizon, "metric": report.metric, "metric_means": METRICS[report.metric],
-        "baseline": report.baseline, "paper_source": PAPER_SOURCE,
-        "groups": [{"env": g.env, "variant": g.label, "seeds": g.seeds, "marks": g.marks,
-                    **{m: stats(g, m) for m in METRICS},
-                    "ratio": dict(zip(("pct", "lo", "hi"), report.ratios[(g.label, g.env)]))
-                    if (g.label, g.env) in report.ratios else None,
-                    "paper_ratio_pct": PAPER_TABLE3.get(g.label, {}).get(env_family(g.env))}
-                   for g in report.groups],
-        "runs": [{"path": str(s.run.path), "env": g.env, "variant": g.label, "seed": s.run.config.seed,
-                  "steps": s.run.step, "total_steps": s.run.config.steps, "finished": s.run.finished,
-                  "evaluated_to": s.reached, "best": s.best, "final": s.final, "auc": s.auc}
-                 for g in report.groups for s in g.scores],
+        "horizon": report.horizon,
+        "metric": report.metric,
+        "metric_means": METRICS[report.metric],
+        "baseline": report.baseline,
+        "paper_source": PAPER_SOURCE,
+        "groups": [
+            {
+                "env": g.env,
+                "variant": g.label,
+                "seeds": g.seeds,
+                "marks": g.marks,
+                **{m: stats(g, m) for m in METRICS},
+                "hours": stats(g, "hours"),
+                "ratio": dict(zip(("pct", "lo", "hi"), report.ratios[(g.label, g.env)]))
+                if (g.label, g.env) in report.ratios
+                else None,
+                "paper_ratio_pct": PAPER_TABLE3.get(g.label, {}).get(env_family(g.env)),
+            }
+            for g in report.groups
+        ],
+        "runs": [
+            {
+                "path": str(s.run.path),
+                "env": g.env,
+                "variant": g.label,
+                "seed": s.run.config.seed,
+                "steps": s.run.step,
+                "total_steps": s.run.config.steps,
+                "finished": s.run.finished,
+                "evaluated_to": s.reached,
+                "best": s.best,
+                "final": s.final,
+                "auc": s.auc,
+                "hours": s.hours,
+            }
+            for g in report.groups
+            for s in g.scores
+        ],
     }
 
 
@@ -331,14 +449,15 @@ def print_rich(report: Report, console, show_runs: bool = False) -> None:
 
     t = Table(title=f"aced report: {len(report.groups)} cells, horizon {report.horizon:,} steps", header_style="bold")
     for col in GROUP_HEADER:
-        t.add_column(col, justify="right" if col in ("best", "final", "AUC", "evaluated to") else "left")
+        t.add_column(col, justify="right" if col in ("best", "final", "AUC", "evaluated to", "hours") else "left")
     for row in group_rows(report):
         t.add_row(*row)
     console.print(t)
     rows = table3_rows(report)
     if rows:
-        t3 = Table(title=f"Table 3: ACED / {report.baseline}, {report.metric} ({METRICS[report.metric]})",
-                   header_style="bold")
+        t3 = Table(
+            title=f"Table 3: ACED / {report.baseline}, {report.metric} ({METRICS[report.metric]})", header_style="bold"
+        )
         for col in table3_header(report):
             t3.add_column(col)
         for row in rows:
@@ -351,8 +470,14 @@ def print_rich(report: Report, console, show_runs: bool = False) -> None:
         f = lambda v: "-" if v is None else f"{v:,.0f}"  # noqa: E731
         for g in report.groups:
             for s in g.scores:
-                tr.add_row(str(s.run.path), str(s.run.config.seed), f"{s.run.step:,}/{s.run.config.steps:,}",
-                           f(s.best), f(s.final), f(s.auc))
+                tr.add_row(
+                    str(s.run.path),
+                    str(s.run.config.seed),
+                    f"{s.run.step:,}/{s.run.config.steps:,}",
+                    f(s.best),
+                    f(s.final),
+                    f(s.auc),
+                )
         console.print(tr)
     for n in notes(report):
         console.print(n, highlight=False, markup=False)

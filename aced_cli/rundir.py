@@ -13,9 +13,20 @@ from . import checkpoint
 from .buffer import ReplayBuffer
 from .config import TrainConfig
 
-PROGRESS_FIELDS = ("step", "time", "eval_return_mean", "eval_return_std", "train_return", "alpha",
-                   "regularizer", "q_loss", "actor_loss", "steps_per_s", "action_grad_ratio",
-                   "param_grad_ratio")
+PROGRESS_FIELDS = (
+    "step",
+    "time",
+    "eval_return_mean",
+    "eval_return_std",
+    "train_return",
+    "alpha",
+    "regularizer",
+    "q_loss",
+    "actor_loss",
+    "steps_per_s",
+    "action_grad_ratio",
+    "param_grad_ratio",
+)
 
 
 class RunError(ValueError):
@@ -33,8 +44,10 @@ def prepare_run_dir(run_dir: Path, force: bool = False) -> Path:
     """Empty the run folder of an earlier run (refused unless ``force``). Called under
     ``run_folder_lock``, which has already made the folder and written to it."""
     if (run_dir / "config.json").exists() and not force:
-        raise RunError(f"--out {run_dir} already holds a run; resume it with --resume {run_dir}, "
-                       "choose another folder, or pass --force to overwrite it")
+        raise RunError(
+            f"--out {run_dir} already holds a run; resume it with --resume {run_dir}, "
+            "choose another folder, or pass --force to overwrite it"
+        )
     for stale in ("checkpoint.npz", "best.npz", "buffer.npz", "progress.csv"):
         (run_dir / stale).unlink(missing_ok=True)
     return run_dir
@@ -45,15 +58,24 @@ def run_folder_lock(run_dir: Path):
     folder is refused instead of interleaving its checkpoints with this one's."""
     from .runs import folder_lock
 
-    return folder_lock(run_dir, f"another process is training into {run_dir}; wait for it or stop it", RunError,
-                       kind="run folder")
+    return folder_lock(
+        run_dir, f"another process is training into {run_dir}; wait for it or stop it", RunError, kind="run folder"
+    )
 
 
 def write_config(run_dir: Path, config: TrainConfig, spaces: dict, alpha_target: float | None) -> None:
     """config.json: the settings, the env's spaces, the automatic alpha's target, the library versions."""
-    (run_dir / "config.json").write_text(json.dumps(
-        {"config": config.to_dict(), "spaces": spaces, "alpha_target": alpha_target,
-         "versions": checkpoint.library_versions()}, indent=2))
+    (run_dir / "config.json").write_text(
+        json.dumps(
+            {
+                "config": config.to_dict(),
+                "spaces": spaces,
+                "alpha_target": alpha_target,
+                "versions": checkpoint.library_versions(),
+            },
+            indent=2,
+        )
+    )
 
 
 # ---------------------------------------------------------------------------
@@ -87,7 +109,7 @@ class ProgressLog:
         self.writer.writerow(row)
         self.file.flush()
 
-    def __enter__(self) -> "ProgressLog":
+    def __enter__(self) -> ProgressLog:
         return self
 
     def __exit__(self, *exc) -> bool:
@@ -104,8 +126,10 @@ def check_memory(rows: int, obs_dim: int, act_dim: int, force: bool) -> None:
     need = ReplayBuffer.nbytes_for(rows, obs_dim, act_dim)
     available = available_memory()
     if available is not None and need > available / 2 and not force:
-        raise RunError(f"the replay buffer needs {need / 2**30:.2f} GiB ({rows:,} float32 transitions), more than "
-                       f"half of the {available / 2**30:.2f} GiB available; lower --buffer-size or pass --force")
+        raise RunError(
+            f"the replay buffer needs {need / 2**30:.2f} GiB ({rows:,} float32 transitions), more than "
+            f"half of the {available / 2**30:.2f} GiB available; lower --buffer-size or pass --force"
+        )
 
 
 def available_memory() -> int | None:

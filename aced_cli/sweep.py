@@ -87,8 +87,10 @@ def plan(out: Path, envs: list[str], variants: list[Variant], seeds: list[int], 
         clash = {k: (common[k], val) for k, val in v.overrides.items() if k in common and common[k] != val}
         if clash:
             k, (given, own) = next(iter(clash.items()))
-            raise SweepError(f"{flag_of(k)} {format_value(given)} contradicts variant '{v.name}' "
-                             f"(which sets {format_value(own)}); write the variant inline instead")
+            raise SweepError(
+                f"{flag_of(k)} {format_value(given)} contradicts variant '{v.name}' "
+                f"(which sets {format_value(own)}); write the variant inline instead"
+            )
     # seed-major: a sweep stopped early holds every env and variant for its first seeds
     for seed in seeds:
         for env in envs:
@@ -116,8 +118,10 @@ def inspect(spec: RunSpec) -> None:
     if (theirs.env, theirs.seed) != (spec.config.env, spec.config.seed) or mine != other:
         diff = [f"{k}={format_value(other[k])}" for k in mine if other.get(k) != mine[k]]
         spec.state = "conflict"
-        spec.message = (f"{spec.path} holds a run with other settings ({', '.join(diff) or 'env or seed'}); "
-                        "move it away or sweep into another --out")
+        spec.message = (
+            f"{spec.path} holds a run with other settings ({', '.join(diff) or 'env or seed'}); "
+            "move it away or sweep into another --out"
+        )
         return
     step = checkpoint_step(spec.path)
     if step is None:  # stopped before its first save: nothing to keep
@@ -166,9 +170,15 @@ def execute(cmd: list[str], log: str, stop: threading.Event | None = None) -> tu
     with open(log, "a") as f:
         f.write(f"$ {' '.join(cmd)}\n")
         f.flush()
-        proc = subprocess.Popen(cmd, stdout=f, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env,
-                                preexec_fn=_die_with_parent if _PRCTL is not None else None,
-                                start_new_session=True)  # Ctrl-C reaches it through the sweep, once
+        proc = subprocess.Popen(
+            cmd,
+            stdout=f,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            env=env,
+            preexec_fn=_die_with_parent if _PRCTL is not None else None,
+            start_new_session=True,
+        )  # Ctrl-C reaches it through the sweep, once
         sent = False
         while True:
             try:
@@ -276,8 +286,10 @@ def _fmt_eta(seconds: float | None) -> str:
 
 
 def status_line(t: Totals) -> str:
-    return (f"runs: {t.done} done, {t.running} running, {t.failed} failed, {t.queued} queued  |  "
-            f"{t.steps_done:,}/{t.steps_total:,} steps  {t.rate:.0f} steps/s  ETA {_fmt_eta(t.eta_s)}")
+    return (
+        f"runs: {t.done} done, {t.running} running, {t.failed} failed, {t.queued} queued  |  "
+        f"{t.steps_done:,}/{t.steps_total:,} steps  {t.rate:.0f} steps/s  ETA {_fmt_eta(t.eta_s)}"
+    )
 
 
 class Display:
@@ -337,12 +349,18 @@ def write_grid(out: Path, envs, variants: list[Variant], seeds, common: dict) ->
     for v in variants:
         mine = {k: (list(x) if isinstance(x, tuple) else x) for k, x in v.overrides.items()}
         if v.name in known and known[v.name] != mine:
-            raise SweepError(f"{out} already has a variant '{v.name}' with other settings ({known[v.name]}); "
-                             "give yours another name or sweep into another --out")
+            raise SweepError(
+                f"{out} already has a variant '{v.name}' with other settings ({known[v.name]}); "
+                "give yours another name or sweep into another --out"
+            )
         known[v.name] = mine
     out.mkdir(parents=True, exist_ok=True)
-    grid = {"envs": list(envs), "seeds": list(seeds), "variants": known,
-            "common": {k: (list(x) if isinstance(x, tuple) else x) for k, x in common.items()}}
+    grid = {
+        "envs": list(envs),
+        "seeds": list(seeds),
+        "variants": known,
+        "common": {k: (list(x) if isinstance(x, tuple) else x) for k, x in common.items()},
+    }
     tmp = path.with_name(".sweep.json.tmp")
     tmp.write_text(json.dumps(grid, indent=2))
     os.replace(tmp, path)
@@ -352,8 +370,10 @@ def known_variants(out: Path) -> list[Variant]:
     """The variants recorded in a sweep folder's sweep.json ([] without one)."""
     try:
         data = json.loads((Path(out) / "sweep.json").read_text())
-        return [Variant(name, {RENAMED.get(k, k): tuple(x) if isinstance(x, list) else x for k, x in o.items()})
-                for name, o in data.get("variants", {}).items()]
+        return [
+            Variant(name, {RENAMED.get(k, k): tuple(x) if isinstance(x, list) else x for k, x in o.items()})
+            for name, o in data.get("variants", {}).items()
+        ]
     except (OSError, json.JSONDecodeError, AttributeError, TypeError):
         return []
 
@@ -385,8 +405,16 @@ class SweepResult:
         return 0 if self.all_finished else 1
 
 
-def run(specs: list[RunSpec], *, jobs: int, threads: int, ray_address: str | None = None,
-        console=None, quiet: bool = False, poll_s: float = 1.0) -> SweepResult:
+def run(
+    specs: list[RunSpec],
+    *,
+    jobs: int,
+    threads: int,
+    ray_address: str | None = None,
+    console=None,
+    quiet: bool = False,
+    poll_s: float = 1.0,
+) -> SweepResult:
     """Run every spec that is not done yet; a failed run is reported and the others go on."""
     from rich.console import Console
 
@@ -401,9 +429,12 @@ def run(specs: list[RunSpec], *, jobs: int, threads: int, ray_address: str | Non
     backend = _RayBackend(ray_address, jobs, threads) if ray_address else _LocalBackend(jobs)  # may refuse
     display = Display(console, quiet)
     resumed = sum(s.state == "partial" for s in todo)
-    display.event(f"aced sweep: {len(specs)} runs, {len(specs) - len(todo)} done or blocked, "
-                  f"{resumed} to resume, {len(todo) - resumed} to start; "
-                  + (f"Ray at {ray_address}" if ray_address else f"{jobs} local jobs") + f" x {threads} threads")
+    display.event(
+        f"aced sweep: {len(specs)} runs, {len(specs) - len(todo)} done or blocked, "
+        f"{resumed} to resume, {len(todo) - resumed} to start; "
+        + (f"Ray at {ray_address}" if ray_address else f"{jobs} local jobs")
+        + f" x {threads} threads"
+    )
     for s in specs:
         if s.state == "conflict":
             display.event(f"failed   {s.name}: {s.message}")
@@ -420,8 +451,10 @@ def run(specs: list[RunSpec], *, jobs: int, threads: int, ray_address: str | Non
             for s in backend.started() + [s for s, _, _ in ended if s.started is None]:
                 if s.started is None:
                     s.status, s.started = "running", time.time()
-                    display.event(f"{'resume' if s.state == 'partial' else 'start'}    {s.name}"
-                                  + (f" at step {s.start_step:,}" if s.state == "partial" else ""))
+                    display.event(
+                        f"{'resume' if s.state == 'partial' else 'start'}    {s.name}"
+                        + (f" at step {s.start_step:,}" if s.state == "partial" else "")
+                    )
             for s, code, message in ended:
                 _finish(s, code, message, display, received)
             if received and not backend.stopping:
@@ -538,8 +571,7 @@ class _RayBackend:
         self.own = address == "local"
         try:
             if self.own:
-                ray.init(num_cpus=jobs * threads, include_dashboard=False, log_to_driver=False,
-                         configure_logging=False)
+                ray.init(num_cpus=jobs * threads, include_dashboard=False, log_to_driver=False, configure_logging=False)
             else:
                 ray.init(address=address, log_to_driver=False, configure_logging=False)
         except (ConnectionError, RuntimeError, ValueError) as exc:
@@ -560,7 +592,12 @@ class _RayBackend:
     def started(self) -> list[RunSpec]:
         out = []
         for ref, spec in self.refs.items():
-            if ref not in self.seen and spec.started is None and spec.log.exists() and spec.log.stat().st_size > self.log_size[spec.name]:
+            if (
+                ref not in self.seen
+                and spec.started is None
+                and spec.log.exists()
+                and spec.log.stat().st_size > self.log_size[spec.name]
+            ):
                 self.seen.add(ref)
                 out.append(spec)
         return out
@@ -572,8 +609,11 @@ class _RayBackend:
             spec = self.refs.pop(ref)
             try:
                 out.append((spec, *self.ray.get(ref)))
-            except (self.ray.exceptions.TaskCancelledError, self.ray.exceptions.RayTaskError,
-                    self.ray.exceptions.WorkerCrashedError) as exc:
+            except (
+                self.ray.exceptions.TaskCancelledError,
+                self.ray.exceptions.RayTaskError,
+                self.ray.exceptions.WorkerCrashedError,
+            ) as exc:
                 code = 130 if self.stopping else 1
                 out.append((spec, code, last_error(spec.log) or str(exc).splitlines()[0]))
         return out
@@ -588,13 +628,13 @@ class _RayBackend:
             self.ray.shutdown()
 
 
-
 def lock(out: Path):
     """Hold OUT/.lock for the sweep's lifetime, so that two sweeps never run into one folder."""
     from .runs import folder_lock
 
-    return folder_lock(out, f"another aced sweep is running into {out}; wait for it or stop it", SweepError,
-                       kind="sweep folder")
+    return folder_lock(
+        out, f"another aced sweep is running into {out}; wait for it or stop it", SweepError, kind="sweep folder"
+    )
 
 
 def summary_table(result: SweepResult, out: Path):

@@ -19,13 +19,32 @@ from .buffer import ReplayBuffer
 from .config import TrainConfig, validate
 from .display import Reporter, fmt_target, settings_table, summary_table
 from .envs import ActionScaler, make_env, space_signature
+from .rundir import (
+    PROGRESS_FIELDS,
+    ProgressLog,
+    RunError,
+    check_memory,
+    default_run_dir,
+    prepare_run_dir,
+    read_progress,
+    run_folder_lock,
+    write_config,
+)
 from .runtime import flush_denormals
-from .rundir import (PROGRESS_FIELDS, ProgressLog, RunError, check_memory, default_run_dir, prepare_run_dir,
-                     read_progress, run_folder_lock, write_config)
 
 # PROGRESS_FIELDS and RunError live in rundir; other modules import them from here too
-__all__ = ["PROGRESS_FIELDS", "RunError", "TrainResult", "Trainer", "TrainingDiverged", "TrainingInterrupted",
-           "evaluate", "resume", "resume_threads", "train"]
+__all__ = [
+    "PROGRESS_FIELDS",
+    "RunError",
+    "TrainResult",
+    "Trainer",
+    "TrainingDiverged",
+    "TrainingInterrupted",
+    "evaluate",
+    "resume",
+    "resume_threads",
+    "train",
+]
 
 
 @dataclass
@@ -83,8 +102,7 @@ def check_action(action: np.ndarray, step: int) -> None:
 def check_losses(metrics: dict, step: int) -> None:
     for name in ("q_loss", "actor_loss", "alpha"):
         if not math.isfinite(metrics[name]):
-            raise TrainingDiverged(f"training diverged at step {step}: "
-                                   f"the {name.replace('_', ' ')} is {metrics[name]}")
+            raise TrainingDiverged(f"training diverged at step {step}: the {name.replace('_', ' ')} is {metrics[name]}")
 
 
 def check_parameters(agent: Agent, step: int) -> None:
@@ -177,8 +195,9 @@ class Trainer:
         try:
             self.buffer = ReplayBuffer(config.buffer_size, obs_dim, act_dim)
         except MemoryError:
-            raise RunError(f"cannot allocate a replay buffer of {config.buffer_size:,} transitions; "
-                           "lower --buffer-size") from None
+            raise RunError(
+                f"cannot allocate a replay buffer of {config.buffer_size:,} transitions; lower --buffer-size"
+            ) from None
         self.step = 0
         self.episodes = 0
         self.obs = None  # None: the next step starts an episode with env.reset()
@@ -207,10 +226,13 @@ class Trainer:
         self.clock = _Clock(self.step)
         # progress.csv: the header and the rows the checkpoint knows of (on a resume, an eval logged
         # after the checkpoint is dropped: the resumed run does it again)
-        with (ProgressLog(self.run_dir / "progress.csv", self.evaluations) as progress,
-              Reporter(self.console, cfg.steps, self.quiet) as reporter,
-              self._naming_the_last_good_checkpoint(), _Signals() as signals,
-              flush_denormals()):  # a numerical setting, not only a speed one: the loop always runs with it
+        with (
+            ProgressLog(self.run_dir / "progress.csv", self.evaluations) as progress,
+            Reporter(self.console, cfg.steps, self.quiet) as reporter,
+            self._naming_the_last_good_checkpoint(),
+            _Signals() as signals,
+            flush_denormals(),
+        ):  # a numerical setting, not only a speed one: the loop always runs with it
             while self.step < cfg.steps:
                 self.step += 1
                 self._collect()
@@ -272,16 +294,25 @@ class Trainer:
 
     def _evaluate(self, rate: float) -> dict:
         """Evaluate the deterministic policy; its progress row (best.npz saved on a new best)."""
-        returns = evaluate(lambda o: self.agent.act(o, deterministic=True), self.eval_env, self.scaler,
-                           self.config.eval_episodes)
+        returns = evaluate(
+            lambda o: self.agent.act(o, deterministic=True), self.eval_env, self.scaler, self.config.eval_episodes
+        )
         self.last_eval = float(returns.mean())
         m = self.metrics
-        row = {"step": self.step, "time": round(self.elapsed_before + self._session_elapsed(), 2),
-               "eval_return_mean": self.last_eval, "eval_return_std": float(returns.std()),
-               "train_return": self.last_train_return, "alpha": self.agent.alpha if m else None,
-               "regularizer": m.get("regularizer"), "q_loss": m.get("q_loss"), "actor_loss": m.get("actor_loss"),
-               "steps_per_s": round(rate, 1), "action_grad_ratio": m.get("action_grad_ratio"),
-               "param_grad_ratio": m.get("param_grad_ratio")}
+        row = {
+            "step": self.step,
+            "time": round(self.elapsed_before + self._session_elapsed(), 2),
+            "eval_return_mean": self.last_eval,
+            "eval_return_std": float(returns.std()),
+            "train_return": self.last_train_return,
+            "alpha": self.agent.alpha if m else None,
+            "regularizer": m.get("regularizer"),
+            "q_loss": m.get("q_loss"),
+            "actor_loss": m.get("actor_loss"),
+            "steps_per_s": round(rate, 1),
+            "action_grad_ratio": m.get("action_grad_ratio"),
+            "param_grad_ratio": m.get("param_grad_ratio"),
+        }
         self.evaluations.append(row)
         if self.best_eval is None or self.last_eval > self.best_eval:
             self.best_eval = self.last_eval
@@ -291,8 +322,14 @@ class Trainer:
     def _report(self, reporter: Reporter, rate: float) -> None:
         """The progress bar (or a plain line) every 100 steps and at the last."""
         if self.step % 100 == 0 or self.step == self.config.steps:
-            reporter.update(self.step, rate, self.last_train_return, self.last_eval,
-                            self.agent.alpha if self.metrics else None, self.metrics.get("regularizer"))
+            reporter.update(
+                self.step,
+                rate,
+                self.last_train_return,
+                self.last_eval,
+                self.agent.alpha if self.metrics else None,
+                self.metrics.get("regularizer"),
+            )
 
     def _stop_on_signal(self, signum: int) -> None:
         """Save, then stop with how to resume and the signal's exit code."""
@@ -300,8 +337,11 @@ class Trainer:
 
         self.save()
         name, code = ("SIGINT", 130) if signum == signal.SIGINT else ("SIGTERM", 143)
-        raise TrainingInterrupted(f"{name} at step {self.step}: saved {self.run_dir / 'checkpoint.npz'}; resume with: "
-                                  f"aced train --resume {self.run_dir}", code)
+        raise TrainingInterrupted(
+            f"{name} at step {self.step}: saved {self.run_dir / 'checkpoint.npz'}; resume with: "
+            f"aced train --resume {self.run_dir}",
+            code,
+        )
 
     @contextlib.contextmanager
     def _naming_the_last_good_checkpoint(self):
@@ -317,21 +357,35 @@ class Trainer:
 
     def _run_facts(self, resumed: bool) -> dict:
         """The rows the settings table shows after the settings."""
-        facts = {"obs/act dims": f"{self.spaces['obs_dim']}/{self.spaces['act_dim']}",
-                 "alpha target": fmt_target(self.agent.alpha_target), "kernels": kernels.backend(),
-                 "run folder": str(self.run_dir)}
+        facts = {
+            "obs/act dims": f"{self.spaces['obs_dim']}/{self.spaces['act_dim']}",
+            "alpha target": fmt_target(self.agent.alpha_target),
+            "kernels": kernels.backend(),
+            "run folder": str(self.run_dir),
+        }
         if resumed:
-            facts["resumed at step"] = f"{self.step:,}" + (" (mid-episode: a fresh episode starts)"
-                                                          if self.resumed_mid_episode else "")
+            facts["resumed at step"] = f"{self.step:,}" + (
+                " (mid-episode: a fresh episode starts)" if self.resumed_mid_episode else ""
+            )
         return facts
 
     def _session_elapsed(self) -> float:
         return self.clock.elapsed() if self.clock is not None else 0.0
 
     def _result(self, learning_steps_per_s: float | None) -> TrainResult:
-        return TrainResult(self.run_dir, self.step, self.episodes, self.best_eval, self.last_eval,
-                           self.elapsed_before + self.clock.elapsed(), self.clock.steps_per_s(self.step),
-                           self.evaluations, learning_steps_per_s, self.agent, self.buffer)
+        return TrainResult(
+            self.run_dir,
+            self.step,
+            self.episodes,
+            self.best_eval,
+            self.last_eval,
+            self.elapsed_before + self.clock.elapsed(),
+            self.clock.steps_per_s(self.step),
+            self.evaluations,
+            learning_steps_per_s,
+            self.agent,
+            self.buffer,
+        )
 
     # -- checkpoints ----------------------------------------------------------
 
@@ -339,13 +393,21 @@ class Trainer:
         write_config(self.run_dir, self.config, self.spaces, self.agent.alpha_target)
 
     def _meta(self, **extra) -> dict:
-        state = {"step": self.step, "episodes": self.episodes, "in_episode": self.obs is not None,
-                 "last_train_return": self.last_train_return, "best_eval": self.best_eval,
-                 "last_eval": self.last_eval, "n_evaluations": len(self.evaluations),
-                 "rng": self.rng.bit_generator.state, "env_rng": _env_rng_state(self.env),
-                 "eval_env_rng": _env_rng_state(self.eval_env) if self.eval_env is not None else None,
-                 "elapsed_s": self.elapsed_before + self._session_elapsed(), "run_dir": str(self.run_dir),
-                 "saved_at": time.strftime("%Y-%m-%dT%H:%M:%S")}
+        state = {
+            "step": self.step,
+            "episodes": self.episodes,
+            "in_episode": self.obs is not None,
+            "last_train_return": self.last_train_return,
+            "best_eval": self.best_eval,
+            "last_eval": self.last_eval,
+            "n_evaluations": len(self.evaluations),
+            "rng": self.rng.bit_generator.state,
+            "env_rng": _env_rng_state(self.env),
+            "eval_env_rng": _env_rng_state(self.eval_env) if self.eval_env is not None else None,
+            "elapsed_s": self.elapsed_before + self._session_elapsed(),
+            "run_dir": str(self.run_dir),
+            "saved_at": time.strftime("%Y-%m-%dT%H:%M:%S"),
+        }
         return checkpoint.checkpoint_meta(self.config, self.spaces, self.step, trainer=state, **extra)
 
     def save(self) -> None:
@@ -353,18 +415,23 @@ class Trainer:
         if self.saved_step == self.step:  # e.g. the final save right after an evaluation's
             return
         check_parameters(self.agent, self.step)  # never overwrite a good checkpoint with a broken one
-        checkpoint.save_npz(self.run_dir / "buffer.npz", self.buffer.state_dict(),
-                            {"format": "aced-buffer", "format_version": checkpoint.FORMAT_VERSION, "step": self.step})
+        checkpoint.save_npz(
+            self.run_dir / "buffer.npz",
+            self.buffer.state_dict(),
+            {"format": "aced-buffer", "format_version": checkpoint.FORMAT_VERSION, "step": self.step},
+        )
         checkpoint.save_npz(self.run_dir / "checkpoint.npz", self.agent.state_dict(), self._meta())
         self.saved_step = self.step
 
     def save_best(self) -> None:
-        checkpoint.save_npz(self.run_dir / "best.npz", self.agent.state_dict(),
-                            self._meta(eval_return_mean=self.best_eval))
+        checkpoint.save_npz(
+            self.run_dir / "best.npz", self.agent.state_dict(), self._meta(eval_return_mean=self.best_eval)
+        )
 
     @classmethod
-    def resume(cls, run_dir: str | Path, console, steps: int | None = None, quiet: bool = False,
-               threads: int | None = None) -> "Trainer":
+    def resume(
+        cls, run_dir: str | Path, console, steps: int | None = None, quiet: bool = False, threads: int | None = None
+    ) -> Trainer:
         """A trainer restored from ``run_dir/checkpoint.npz`` and ``buffer.npz``; ``steps`` moves the total.
 
         ``threads`` replaces the BLAS threads recorded in the run's settings (the entry point applies them).
@@ -387,13 +454,17 @@ class Trainer:
             raise RunError(f"--steps {config.steps} is below the {state['step']} steps the run has already done")
         trainer = cls(config, run_dir, console, quiet, force=True)
         if trainer.spaces != meta["spaces"]:
-            raise RunError(f"--resume {run_dir}: environment '{config.env}' now has spaces {trainer.spaces}, "
-                           f"the checkpoint has {meta['spaces']}")
+            raise RunError(
+                f"--resume {run_dir}: environment '{config.env}' now has spaces {trainer.spaces}, "
+                f"the checkpoint has {meta['spaces']}"
+            )
         try:
             trainer.agent.load_state_dict(arrays)
             buf_arrays, buf_meta = checkpoint.load_npz(run_dir / "buffer.npz", kind="aced-buffer")
             if buf_meta["step"] != state["step"]:
-                raise ValueError(f"buffer.npz is from step {buf_meta['step']}, checkpoint.npz from step {state['step']}")
+                raise ValueError(
+                    f"buffer.npz is from step {buf_meta['step']}, checkpoint.npz from step {state['step']}"
+                )
             trainer.buffer.load_state_dict(buf_arrays)
         except (ValueError, KeyError) as exc:
             raise RunError(f"--resume {run_dir}: {exc}") from None
@@ -421,8 +492,16 @@ def _set_env_rng_state(env, state: dict) -> None:
 # From Python
 
 
-def train(config: TrainConfig | None = None, *, out: str | Path | None = None, force: bool = False,
-          console=None, quiet: bool = False, callback=None, **overrides) -> TrainResult:
+def train(
+    config: TrainConfig | None = None,
+    *,
+    out: str | Path | None = None,
+    force: bool = False,
+    console=None,
+    quiet: bool = False,
+    callback=None,
+    **overrides,
+) -> TrainResult:
     """Train ACED (or SAC with ``reg="entropy", policy="sg"``) and write a run folder.
 
     ``config`` defaults to the paper's settings; keyword ``overrides`` replace fields,
@@ -446,8 +525,15 @@ def train(config: TrainConfig | None = None, *, out: str | Path | None = None, f
         return trainer.run(callback)
 
 
-def resume(run_dir: str | Path, *, steps: int | None = None, console=None, quiet: bool = False,
-           threads: int | None = None, callback=None) -> TrainResult:
+def resume(
+    run_dir: str | Path,
+    *,
+    steps: int | None = None,
+    console=None,
+    quiet: bool = False,
+    threads: int | None = None,
+    callback=None,
+) -> TrainResult:
     """Continue the run in ``run_dir`` from its checkpoint, up to ``steps`` in total.
 
     As with ``train``, the process settings are the caller's (``resume_threads`` says which

@@ -29,15 +29,24 @@ class Variant:
 
 
 # Table 3 of the paper: policy architecture x phi, all with N = 2 and automatic alpha.
-PRESETS = {v.name: v for v in (
-    Variant("dm-power-0.25", {}, "the defaults: Dirac mixture, power-0.25 (Table 3)"),
-    Variant("dm-log", {"phi": "log"}, "Dirac mixture, log (Table 3)"),
-    Variant("sg-power-0.25", {"policy": "sg"}, "squashed Gaussian, power-0.25 (Table 3)"),
-    Variant("sg-log", {"policy": "sg", "phi": "log"}, "squashed Gaussian, log (Table 3)"),
-    Variant("sac", {"reg": "entropy", "policy": "sg", "n_samples": 1}, "SAC: entropy, squashed Gaussian, one sample per state"),
-    Variant("nf", {"policy": "nf"}, "ACED-NF: normalizing flow, power-0.25 (Table 4)"),
-    Variant("sac-nf", {"reg": "entropy", "policy": "nf", "n_samples": 1}, "SAC-NF: entropy, normalizing flow (Table 4)"),
-)}
+PRESETS = {
+    v.name: v
+    for v in (
+        Variant("dm-power-0.25", {}, "the defaults: Dirac mixture, power-0.25 (Table 3)"),
+        Variant("dm-log", {"phi": "log"}, "Dirac mixture, log (Table 3)"),
+        Variant("sg-power-0.25", {"policy": "sg"}, "squashed Gaussian, power-0.25 (Table 3)"),
+        Variant("sg-log", {"policy": "sg", "phi": "log"}, "squashed Gaussian, log (Table 3)"),
+        Variant(
+            "sac",
+            {"reg": "entropy", "policy": "sg", "n_samples": 1},
+            "SAC: entropy, squashed Gaussian, one sample per state",
+        ),
+        Variant("nf", {"policy": "nf"}, "ACED-NF: normalizing flow, power-0.25 (Table 4)"),
+        Variant(
+            "sac-nf", {"reg": "entropy", "policy": "nf", "n_samples": 1}, "SAC-NF: entropy, normalizing flow (Table 4)"
+        ),
+    )
+}
 GROUPS = {"table3": ("dm-log", "sg-log", "dm-power-0.25", "sg-power-0.25", "sac")}
 
 # the grid sets these itself; the rest of a run's settings may be given as train flags
@@ -152,8 +161,10 @@ def parse_variants(texts: list[str]) -> list[Variant]:
                 names = list(PRESETS) + list(GROUPS)
                 close = difflib.get_close_matches(item, names, n=1)
                 hint = f" (did you mean {close[0]}?)" if close else ""
-                raise VariantError(f"unknown variant '{item}'{hint}; aced sweep --list shows them, "
-                                   "or write one inline as NAME='--flag value ...'")
+                raise VariantError(
+                    f"unknown variant '{item}'{hint}; aced sweep --list shows them, "
+                    "or write one inline as NAME='--flag value ...'"
+                )
     if not out:
         raise VariantError("no variants given")
     return list(out.values())

@@ -16,12 +16,11 @@ from pathlib import Path
 import numpy as np
 
 BACKENDS = ("egl", "osmesa")  # headless, in the order tried (EGL is faster where it exists)
-INSTALL_GL = ("no OpenGL backend for headless MuJoCo rendering works here: install OSMesa "
-              "(Debian/Ubuntu: apt-get install libosmesa6) or Mesa's EGL (apt-get install libegl1 libegl-mesa0)")
-_PROBE = ("import mujoco\n"
-          "ctx = mujoco.GLContext(16, 16)\n"
-          "ctx.make_current()\n"
-          "ctx.free()\n")
+INSTALL_GL = (
+    "no OpenGL backend for headless MuJoCo rendering works here: install OSMesa "
+    "(Debian/Ubuntu: apt-get install libosmesa6) or Mesa's EGL (apt-get install libegl1 libegl-mesa0)"
+)
+_PROBE = "import mujoco\nctx = mujoco.GLContext(16, 16)\nctx.make_current()\nctx.free()\n"
 
 
 class VideoError(ValueError):
@@ -74,8 +73,9 @@ def write(path: Path, frames: list[np.ndarray], fps: float) -> None:
         import imageio.v2 as imageio
 
         # macro_block_size=1: keep the frame size as given (H.264 with yuv420p needs even sides; sizes are checked)
-        with imageio.get_writer(path, fps=fps, codec="libx264", quality=7, macro_block_size=1,
-                                pixelformat="yuv420p") as w:
+        with imageio.get_writer(
+            path, fps=fps, codec="libx264", quality=7, macro_block_size=1, pixelformat="yuv420p"
+        ) as w:
             for f in frames:
                 w.append_data(f)
     else:
@@ -83,8 +83,14 @@ def write(path: Path, frames: list[np.ndarray], fps: float) -> None:
 
         images = [Image.fromarray(f) for f in frames]
         # GIF delays are in hundredths of a second
-        images[0].save(path, save_all=True, append_images=images[1:], duration=max(2, round(100 / fps)) * 10,
-                       loop=0, optimize=False)
+        images[0].save(
+            path,
+            save_all=True,
+            append_images=images[1:],
+            duration=max(2, round(100 / fps)) * 10,
+            loop=0,
+            optimize=False,
+        )
 
 
 def record(act, env, scaler, episodes: int, every: int, seed: int | None = None):

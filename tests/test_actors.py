@@ -13,10 +13,10 @@ import math
 
 import numpy as np
 import pytest
+from conftest import assert_grads_close, fd_param_grads
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from conftest import assert_grads_close, fd_param_grads
 from aced_cli import actors, nn
 
 HIDDEN = (5, 4)
@@ -38,7 +38,7 @@ def test_standard_normal_float32_passes_a_kolmogorov_smirnov_test_and_its_halves
     for power, mean, var in ((1, 0.0, 1.0), (2, 1.0, 2.0), (4, 3.0, 96.0)):  # E z^k and Var z^k
         assert abs(np.mean(x**power) - mean) < 4.0 * math.sqrt(var / n), power
     flat = z.ravel()[: 2 * (n // 2)].astype(np.float64)
-    first, second = flat[: n // 2], flat[n // 2:]
+    first, second = flat[: n // 2], flat[n // 2 :]
     assert abs(np.corrcoef(first, second)[0, 1]) < 4.0 / math.sqrt(n // 2)
     assert abs(np.corrcoef(first**2, second**2)[0, 1]) < 4.0 / math.sqrt(n // 2)
     again = actors.standard_normal(np.random.default_rng(0), (401, 499))
@@ -250,8 +250,12 @@ def test_sample_blocks_equals_sampling_each_block_in_turn(policy):
         assert a.shape == (3, o.shape[0], 3)
         np.testing.assert_allclose(a, a_ref, rtol=1e-12, atol=1e-14)
         d_actions = np.random.default_rng(5).normal(size=a.shape)
-        assert_grads_close(actor.backward(params, cache, d_actions), actor.backward(params, cache_ref, d_actions),
-                           rtol=1e-10, atol=1e-12)
+        assert_grads_close(
+            actor.backward(params, cache, d_actions),
+            actor.backward(params, cache_ref, d_actions),
+            rtol=1e-10,
+            atol=1e-12,
+        )
 
 
 @pytest.mark.parametrize("policy", actors.POLICIES)
@@ -351,8 +355,12 @@ def test_nn_mode_is_the_mean_weights():
 def test_noisy_dense_forward_equals_explicit_per_row_weights():
     rng = np.random.default_rng(0)
     x = rng.normal(size=(4, 3))
-    layer = {"mu_W": rng.normal(size=(3, 2)), "mu_b": rng.normal(size=2),
-             "sigma_W": rng.normal(size=(3, 2)), "sigma_b": rng.normal(size=2)}
+    layer = {
+        "mu_W": rng.normal(size=(3, 2)),
+        "mu_b": rng.normal(size=2),
+        "sigma_W": rng.normal(size=(3, 2)),
+        "sigma_b": rng.normal(size=2),
+    }
     f_in, f_out = rng.normal(size=(4, 3)), rng.normal(size=(4, 2))
     y = actors.noisy_dense_forward(layer, x, f_in, f_out)
     for r in range(4):

@@ -13,8 +13,8 @@ import math
 
 import numpy as np
 import pytest
-
 from conftest import assert_grads_close, fd_param_grads, numerical_grad
+
 from aced_cli import actors, ged, nn
 from aced_cli.agent import Agent
 from aced_cli.buffer import Batch
@@ -36,11 +36,13 @@ def make_agent(seed=0, obs_dim=OBS_DIM, act_dim=ACT_DIM, **cfg) -> Agent:
 def make_batch(seed=0, batch=4, obs_dim=OBS_DIM, act_dim=ACT_DIM, terminated=None, dtype=np.float64) -> Batch:
     rng = np.random.default_rng(seed)
     term = (rng.random(batch) < 0.5) if terminated is None else np.asarray(terminated)
-    return Batch(rng.normal(size=(batch, obs_dim)).astype(dtype),
-                 rng.uniform(-1, 1, size=(batch, act_dim)).astype(dtype),
-                 rng.normal(size=batch).astype(dtype),
-                 rng.normal(size=(batch, obs_dim)).astype(dtype),
-                 term.astype(dtype))
+    return Batch(
+        rng.normal(size=(batch, obs_dim)).astype(dtype),
+        rng.uniform(-1, 1, size=(batch, act_dim)).astype(dtype),
+        rng.normal(size=batch).astype(dtype),
+        rng.normal(size=(batch, obs_dim)).astype(dtype),
+        term.astype(dtype),
+    )
 
 
 def q_ref(params, obs, actions):
@@ -88,16 +90,36 @@ def ged_power_brute(a, k=0.25):
 
 def internal_power_brute(a, k=0.25):
     n_samples, batch, n = a.shape
-    return np.array([sum(((a[i, b, d] - a[j, b, d]) ** 2 + ged.EPS) ** k
-                         for i in range(n_samples) for j in range(n_samples) if i != j for d in range(n))
-                     / (n_samples * (n_samples - 1)) for b in range(batch)])
+    return np.array(
+        [
+            sum(
+                ((a[i, b, d] - a[j, b, d]) ** 2 + ged.EPS) ** k
+                for i in range(n_samples)
+                for j in range(n_samples)
+                if i != j
+                for d in range(n)
+            )
+            / (n_samples * (n_samples - 1))
+            for b in range(batch)
+        ]
+    )
 
 
 def gmd_brute(a):
     n_samples, batch, n = a.shape
-    return np.array([sum(abs(a[i, b, d] - a[j, b, d])
-                         for i in range(n_samples) for j in range(n_samples) if i != j for d in range(n))
-                     / (n_samples * (n_samples - 1)) for b in range(batch)])
+    return np.array(
+        [
+            sum(
+                abs(a[i, b, d] - a[j, b, d])
+                for i in range(n_samples)
+                for j in range(n_samples)
+                if i != j
+                for d in range(n)
+            )
+            / (n_samples * (n_samples - 1))
+            for b in range(batch)
+        ]
+    )
 
 
 def sg_entropy_brute(agent, obs, a):
@@ -149,8 +171,20 @@ def test_critic_loss_and_grads_match_finite_differences(seed):
 # Actor objective, end to end
 
 
-ACTOR_CASES = [("dm", "ged"), ("sg", "ged"), ("nf", "ged"), ("gm", "ged"), ("nn", "ged"), ("dm", "internal"),
-               ("gm", "internal"), ("sg", "gmd"), ("gm", "gmd"), ("sg", "entropy"), ("dm", "none"), ("nn", "none")]
+ACTOR_CASES = [
+    ("dm", "ged"),
+    ("sg", "ged"),
+    ("nf", "ged"),
+    ("gm", "ged"),
+    ("nn", "ged"),
+    ("dm", "internal"),
+    ("gm", "internal"),
+    ("sg", "gmd"),
+    ("gm", "gmd"),
+    ("sg", "entropy"),
+    ("dm", "none"),
+    ("nn", "none"),
+]
 
 
 def actor_objective(agent, obs, n_samples, seed):
@@ -189,16 +223,18 @@ def test_n_q_scores_a_subset_of_the_samples(policy, reg):
     objective = lambda: actor_objective(agent, obs, 4, 9)  # noqa: E731
 
     (loss, grads), a_pi = objective()
-    expected = -np.mean(q_min_ref(agent.qf_params, obs, a_pi[:2]).mean(axis=0)
-                        + ALPHA * regularizer_ref(agent, obs, a_pi))
+    expected = -np.mean(
+        q_min_ref(agent.qf_params, obs, a_pi[:2]).mean(axis=0) + ALPHA * regularizer_ref(agent, obs, a_pi)
+    )
     assert loss == pytest.approx(expected, rel=1e-10, abs=1e-12)
     assert_grads_close(grads, fd_param_grads(lambda: objective()[0][0], agent.actor_params))
     # the target averages the target critics over the first 2 of the 4 next-state samples
     batch = make_batch(5, batch=3, terminated=[0, 0, 0])
     y = agent.critic_target(batch, ALPHA, np.random.default_rng(3))
     a_next, _ = agent.actor.sample(agent.actor_params, batch.next_obs, 4, np.random.default_rng(3))
-    v_next = (q_min_ref(agent.qf_target_params, batch.next_obs, a_next[:2]).mean(axis=0)
-              + ALPHA * regularizer_ref(agent, batch.next_obs, a_next))
+    v_next = q_min_ref(agent.qf_target_params, batch.next_obs, a_next[:2]).mean(axis=0) + ALPHA * regularizer_ref(
+        agent, batch.next_obs, a_next
+    )
     np.testing.assert_allclose(y, batch.rewards + agent.config.gamma * v_next, rtol=1e-10)
 
 
@@ -292,12 +328,15 @@ def test_reg_none_has_alpha_zero(alpha):
     assert agent.log_alpha["log_alpha"][0] == 0.0
 
 
-@pytest.mark.parametrize("policy,reg,target_std,direction", [
-    ("dm", "ged", 1e-3, -1),  # T ~ F of a point mass: the policy is more spread, alpha falls
-    ("dm", "ged", 1.0, +1),  # T ~ F of tanh(Z), close to uniform: the policy is narrower, alpha rises
-    ("gm", "internal", 1e-3, -1),
-    ("gm", "gmd", 1.0, +1),
-])
+@pytest.mark.parametrize(
+    "policy,reg,target_std,direction",
+    [
+        ("dm", "ged", 1e-3, -1),  # T ~ F of a point mass: the policy is more spread, alpha falls
+        ("dm", "ged", 1.0, +1),  # T ~ F of tanh(Z), close to uniform: the policy is narrower, alpha rises
+        ("gm", "internal", 1e-3, -1),
+        ("gm", "gmd", 1.0, +1),
+    ],
+)
 def test_automatic_alpha_moves_towards_the_target(policy, reg, target_std, direction):
     agent = make_agent(0, policy=policy, reg=reg, target_std=target_std, n_samples=3, lr=1e-3)
     assert agent.alpha_target == pytest.approx(ged.target_value(agent.config.phi, ACT_DIM, target_std, reg=reg))
@@ -447,8 +486,9 @@ def test_joint_makes_the_agent_use_the_joint_regularizer_and_its_target():
     per_dim = make_agent(0, n_samples=3)
     a = np.random.default_rng(1).uniform(-0.9, 0.9, size=(3, 4, ACT_DIM))
     values, grads, _ = agent.regularizer(a, None, rng=np.random.default_rng(7))
-    ref_v, ref_g = ged.regularizer_value_and_grad(a, "power-0.25", per_dim=False, n_uniform=5,
-                                                  rng=np.random.default_rng(7))
+    ref_v, ref_g = ged.regularizer_value_and_grad(
+        a, "power-0.25", per_dim=False, n_uniform=5, rng=np.random.default_rng(7)
+    )
     np.testing.assert_array_equal(values, ref_v)
     np.testing.assert_array_equal(grads, ref_g)
     assert not np.allclose(values, per_dim.regularizer(a, None)[0])
@@ -463,8 +503,7 @@ def test_joint_makes_the_agent_use_the_joint_regularizer_and_its_target():
 def test_the_joint_target_is_the_per_dimension_one_in_one_dimension():
     for reg in ("ged", "internal", "gmd"):
         for phi in ("power-0.25", "log", "power-0.5"):
-            assert ged.joint_target_value(phi, 1, reg=reg) == pytest.approx(ged.target_value(phi, 1, reg=reg),
-                                                                            abs=2e-3)
+            assert ged.joint_target_value(phi, 1, reg=reg) == pytest.approx(ged.target_value(phi, 1, reg=reg), abs=2e-3)
     assert make_agent(0, reg="gmd", joint=True).alpha_target == ged.joint_target_value("power-0.5", ACT_DIM, reg="gmd")
 
 
@@ -510,7 +549,7 @@ def test_param_grad_ratio_splits_the_actor_gradient_into_its_critic_and_regulari
     # each part of J_pi's gradient w.r.t. the actor's parameters, by central differences of its reference
     critic = fd_param_grads(lambda: -q_min_ref(agent.qf_params, obs, sample()).mean(), agent.actor_params)
     reg_part = fd_param_grads(lambda: -ALPHA * regularizer_ref(agent, obs, sample()).mean(), agent.actor_params)
-    norm = lambda g: math.sqrt(sum(float((v ** 2).sum()) for v in g.values()))  # noqa: E731
+    norm = lambda g: math.sqrt(sum(float((v**2).sum()) for v in g.values()))  # noqa: E731
     assert diagnostics["param_grad_ratio"] == pytest.approx(norm(reg_part) / norm(critic), rel=1e-5)
     # asking for the split leaves the gradient itself as it was
     _, plain = agent.actor_loss_and_grads(obs, a_pi, cache, f, dfa, dfl, ALPHA)

@@ -20,10 +20,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import ref_m, ref_phi
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from conftest import ref_m, ref_phi
 from aced_cli import bandit, bandit_config, ged
 from aced_cli.cli import bandit as bandit_command
 from aced_cli.cli import main
@@ -157,10 +157,14 @@ def test_project_simplex_matches_bisection(values, batch_seed):
     np.testing.assert_allclose(bandit.project_simplex(y), bisection_projection(y), atol=1e-10)
     # rows are projected independently
     Y = np.random.default_rng(batch_seed).normal(size=(3, y.size)) * 3
-    np.testing.assert_allclose(bandit.project_simplex(Y), np.array([bisection_projection(row) for row in Y]), atol=1e-10)
+    np.testing.assert_allclose(
+        bandit.project_simplex(Y), np.array([bisection_projection(row) for row in Y]), atol=1e-10
+    )
 
 
-@pytest.mark.parametrize("reg,phi", [("ged", "power-0.25"), ("ged", "log"), ("internal", "power-0.5"), ("gmd", "power-0.25")])
+@pytest.mark.parametrize(
+    "reg,phi", [("ged", "power-0.25"), ("ged", "log"), ("internal", "power-0.5"), ("gmd", "power-0.25")]
+)
 def test_grid_F_is_the_expectation_of_the_sample_based_estimator(reg, phi):
     """The exact solver and the learned policy optimize the same F: the mean of ged.py's
     unbiased estimator over iid samples from w is w'Qw + lin'w + const."""
@@ -203,8 +207,13 @@ def test_minus_F_is_the_squared_distance_to_the_uniform():
 
 
 @SMALL
-@given(r0=st.floats(-1, 1), r1=st.floats(-1, 1), alpha=st.floats(0.01, 5),
-       phi=st.sampled_from(["power-0.25", "power-0.5", "power-0.75", "log"]), reg=st.sampled_from(bandit.REGULARIZERS))
+@given(
+    r0=st.floats(-1, 1),
+    r1=st.floats(-1, 1),
+    alpha=st.floats(0.01, 5),
+    phi=st.sampled_from(["power-0.25", "power-0.5", "power-0.75", "log"]),
+    reg=st.sampled_from(bandit.REGULARIZERS),
+)
 def test_two_actions_match_the_closed_form(r0, r1, alpha, phi, reg):
     """Two grid points (-1, 1): w = (t, 1 - t), the objective a concave parabola in t."""
     x = np.array([-1.0, 1.0])
@@ -215,12 +224,19 @@ def test_two_actions_match_the_closed_form(r0, r1, alpha, phi, reg):
     t = float(np.clip(-c1 / (2 * c2), 0.0, 1.0))
     sol = bandit.optimal_policy(lambda act: np.where(act < 0, r0, r1), alpha, phi=phi, grid=2, reg=reg)
     np.testing.assert_allclose(sol.w, [t, 1 - t], atol=1e-9)
-    assert sol.objective == pytest.approx(ref_objective(np.array([r0, r1]), alpha, Q, lin, const, np.array([t, 1 - t])), abs=1e-12)
+    assert sol.objective == pytest.approx(
+        ref_objective(np.array([r0, r1]), alpha, Q, lin, const, np.array([t, 1 - t])), abs=1e-12
+    )
 
 
 @SMALL
-@given(grid=st.integers(3, 7), data=st.data(), alpha=st.floats(0.01, 5),
-       phi=st.sampled_from(["power-0.25", "power-0.5", "log"]), reg=st.sampled_from(bandit.REGULARIZERS))
+@given(
+    grid=st.integers(3, 7),
+    data=st.data(),
+    alpha=st.floats(0.01, 5),
+    phi=st.sampled_from(["power-0.25", "power-0.5", "log"]),
+    reg=st.sampled_from(bandit.REGULARIZERS),
+)
 def test_small_grids_match_the_enumeration_of_supports(grid, data, alpha, phi, reg):
     r = np.array(data.draw(st.lists(st.floats(-1, 1), min_size=grid, max_size=grid)))
     x = np.linspace(-1, 1, grid)
@@ -235,8 +251,10 @@ def test_small_grids_match_the_enumeration_of_supports(grid, data, alpha, phi, r
 
 
 @pytest.mark.parametrize("reward", ["unimodal", "multimodal"])
-@pytest.mark.parametrize("reg,phi", [("ged", "power-0.25"), ("ged", "power-0.5"), ("ged", "log"), ("gmd", "power-0.25"),
-                                     ("internal", "power-0.25")])
+@pytest.mark.parametrize(
+    "reg,phi",
+    [("ged", "power-0.25"), ("ged", "power-0.5"), ("ged", "log"), ("gmd", "power-0.25"), ("internal", "power-0.25")],
+)
 def test_the_default_grid_optimum_satisfies_the_kkt_conditions(reward, reg, phi):
     x = np.linspace(-1, 1, 201)
     Q, lin, _ = ref_problem(x, phi, reg)
@@ -270,8 +288,12 @@ def test_optimal_policy_reports_its_numbers_and_refuses_bad_input():
     assert sol.F == pytest.approx(bandit.regularizer_value(x, w))
     assert sol.objective == pytest.approx(sol.expected_reward + 0.5 * sol.F)
     assert sol.iterations >= 1 and 0 <= sol.gap <= bandit.GAP_TOL
-    for kwargs, message in (({"reg": "entropy"}, "unknown regularizer"), ({"phi": "power-2"}, "0 < K < 1"),
-                            ({"grid": 1}, "at least 2"), ({"alpha": -1.0}, "alpha")):
+    for kwargs, message in (
+        ({"reg": "entropy"}, "unknown regularizer"),
+        ({"phi": "power-2"}, "0 < K < 1"),
+        ({"grid": 1}, "at least 2"),
+        ({"alpha": -1.0}, "alpha"),
+    ):
         args = {"reward": "unimodal", "alpha": 0.5, **kwargs}
         with pytest.raises(ValueError, match=message):
             bandit.optimal_policy(**args)
@@ -315,26 +337,32 @@ def test_without_smoothing_a_dirac_mixture_stays_at_the_suboptimal_peak():
     assert d_learned_exact(stuck, exact) > 0.25
 
 
-@pytest.mark.parametrize("policy,reward,alpha,reg,bound", [
-    ("dm", "unimodal", 2.0, "ged", 0.06),
-    ("sg", "unimodal", 0.5, "ged", 0.08),
-    ("gm", "unimodal", 2.0, "gmd", 0.08),
-])
+@pytest.mark.parametrize(
+    "policy,reward,alpha,reg,bound",
+    [
+        ("dm", "unimodal", 2.0, "ged", 0.06),
+        ("sg", "unimodal", 0.5, "ged", 0.08),
+        ("gm", "unimodal", 2.0, "gmd", 0.08),
+    ],
+)
 def test_learned_policies_approach_the_exact_optimum(policy, reward, alpha, reg, bound):
     exact = bandit.optimal_policy(reward, alpha, reg=reg)
     learned = bandit.learn_policy(reward, alpha, reg=reg, policy=policy, steps=2000, rng=np.random.default_rng(1))
     assert d_learned_exact(learned, exact) < bound
     j_exact = exact.objective
     j_learned = learned.weights @ bandit.get_reward(reward)(learned.points) + alpha * bandit.regularizer_value(
-        learned.points, learned.weights, reg=reg)
+        learned.points, learned.weights, reg=reg
+    )
     assert j_learned == pytest.approx(j_exact, abs=0.02)
     if reg == "gmd":  # GMD piles mass at the boundary, learned as exactly
         assert np.mean(np.abs(learned.points) > 0.9) > 0.3 and exact.w[np.abs(exact.x) > 0.9].sum() > 0.3
 
 
 def test_learning_is_deterministic_given_the_seed():
-    runs = [bandit.learn_policy("unimodal", 0.5, policy=p, steps=50, rng=np.random.default_rng(s))
-            for p, s in (("dm", 7), ("dm", 7), ("dm", 8))]
+    runs = [
+        bandit.learn_policy("unimodal", 0.5, policy=p, steps=50, rng=np.random.default_rng(s))
+        for p, s in (("dm", 7), ("dm", 7), ("dm", 8))
+    ]
     np.testing.assert_array_equal(runs[0].samples, runs[1].samples)
     assert not np.array_equal(runs[0].samples, runs[2].samples)
     assert runs[0].points.size == 64 and np.all(np.abs(runs[0].samples) < 1)
@@ -390,7 +418,9 @@ def test_cli_json_for_one_alpha(capsys):
 
 
 def test_cli_json_for_a_comma_list_gives_one_object_per_alpha(capsys):
-    code, out, _ = run_cli(capsys, "--alpha", "0.1,2", "--json", "--reward", "unimodal", "--reg", "gmd", "--policy", "dm", *FAST)
+    code, out, _ = run_cli(
+        capsys, "--alpha", "0.1,2", "--json", "--reward", "unimodal", "--reg", "gmd", "--policy", "dm", *FAST
+    )
     assert code == 0
     objs = json.loads(out)
     assert [o["alpha"] for o in objs] == [0.1, 2.0]
@@ -410,17 +440,20 @@ def test_cli_text_output(capsys, monkeypatch):
     assert all(len(line) <= 80 for line in out.splitlines())
 
 
-@pytest.mark.parametrize("args,message", [
-    (["--reward", "bimodal"], "unknown reward 'bimodal'"),
-    (["--policy", "nn"], "choose one of dm, gm, sg"),
-    (["--reg", "entropy"], "unknown regularizer 'entropy'"),
-    (["--phi", "power-2"], "0 < K < 1"),
-    (["--alpha", "-1"], "alpha must be"),
-    (["--alpha", "big"], "--alpha takes a number"),
-    (["--steps", "0"], "steps must be at least 1"),
-    (["--grid", "1"], "the grid takes"),
-    (["--smoothing", "-0.1"], "smoothing"),
-])
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["--reward", "bimodal"], "unknown reward 'bimodal'"),
+        (["--policy", "nn"], "choose one of dm, gm, sg"),
+        (["--reg", "entropy"], "unknown regularizer 'entropy'"),
+        (["--phi", "power-2"], "0 < K < 1"),
+        (["--alpha", "-1"], "alpha must be"),
+        (["--alpha", "big"], "--alpha takes a number"),
+        (["--steps", "0"], "steps must be at least 1"),
+        (["--grid", "1"], "the grid takes"),
+        (["--smoothing", "-0.1"], "smoothing"),
+    ],
+)
 def test_cli_user_errors_are_one_sentence_and_exit_2(capsys, args, message):
     code, out, err = run_cli(capsys, *args)
     assert code == 2 and out == ""
@@ -463,8 +496,10 @@ def test_cli_defaults_are_the_configs():
 
 
 def test_the_cli_reads_the_bandit_defaults_without_loading_the_solver_or_the_learner():
-    code = ("import sys; import aced_cli.cli\n"
-            "print(sorted(m for m in sys.modules if m.startswith(('aced_cli.bandit', 'aced_cli.actors'))))")
+    code = (
+        "import sys; import aced_cli.cli\n"
+        "print(sorted(m for m in sys.modules if m.startswith(('aced_cli.bandit', 'aced_cli.actors'))))"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "['aced_cli.bandit_config']"
 
@@ -472,6 +507,11 @@ def test_the_cli_reads_the_bandit_defaults_without_loading_the_solver_or_the_lea
 def test_figure1_example_writes_its_png(tmp_path):
     pytest.importorskip("matplotlib")
     out = tmp_path / "figure1.png"
-    subprocess.run([sys.executable, str(REPO / "examples" / "figure1.py"), str(out)], check=True, cwd=tmp_path,
-                   capture_output=True, timeout=120)
+    subprocess.run(
+        [sys.executable, str(REPO / "examples" / "figure1.py"), str(out)],
+        check=True,
+        cwd=tmp_path,
+        capture_output=True,
+        timeout=120,
+    )
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -13,16 +13,17 @@ def test_the_traced_matmuls_are_those_of_one_update():
     B, N, m, n, h, atoms = 16, 2, 3, 1, 8, 32
     actor_fwd = 2 * B * (m * h + h * h + h * n * atoms)
     critic_fwd = lambda rows: 2 * 2 * rows * ((m + n) * h + h * h + h * 1)  # noqa: E731  (both members)
-    # dW2, dx2, dW1, dx1, dW0 (no input gradient); the biases' gradients are row sums, not matmuls
-    critic_bwd = 2 * 2 * B * (h * 1 + h * 1 + h * h + h * h + (m + n) * h)
-    selected_dx = 2 * N * B * (h * 1 + h * h + h * (m + n))  # one member per row
+    # dW2, dW1, dx1, dW0 (no input gradient); dx2 of the one-output layer is a broadcast, and the
+    # biases' gradients are row sums: neither is a matmul
+    critic_bwd = 2 * 2 * B * (h * 1 + h * h + h * h + (m + n) * h)
+    selected_dx = 2 * N * B * (h * h + h * (m + n))  # one member per row; the one-output layer is a broadcast
     # dW of every layer, dx of all but the first (no gradient w.r.t. the observations)
     actor_bwd = 2 * B * (2 * h * n * atoms + 2 * h * h + h * m)
-    expected = (2 * actor_fwd + critic_fwd(N * B) + critic_fwd(B) + critic_bwd + critic_fwd(N * B)
-                + selected_dx + actor_bwd)
+    expected = (
+        2 * actor_fwd + critic_fwd(N * B) + critic_fwd(B) + critic_bwd + critic_fwd(N * B) + selected_dx + actor_bwd
+    )
     log = bench.trace_matmuls(TINY, m, n)
-    flops = sum(2 * np.prod(np.broadcast_shapes(a[:-2], b[:-2]) or (1,)) * a[-2] * a[-1] * b[-1]
-                for a, b, *_ in log)
+    flops = sum(2 * np.prod(np.broadcast_shapes(a[:-2], b[:-2]) or (1,)) * a[-2] * a[-1] * b[-1] for a, b, *_ in log)
     assert flops == expected
     assert all(dtype == np.float32 for _, _, dtype, _, _ in log)
     ceiling = bench.matmul_ceiling(TINY, m, n, repeats=3)
@@ -36,8 +37,9 @@ def test_update_rates_time_every_variant():
 
 
 def test_the_training_loop_rate_is_after_the_warm_up():
-    result = bench.env_steps_per_second("Pendulum-v1", steps=30, warmup=20,
-                                        config=TrainConfig(hidden=(8, 8), batch_size=16))
+    result = bench.env_steps_per_second(
+        "Pendulum-v1", steps=30, warmup=20, config=TrainConfig(hidden=(8, 8), batch_size=16)
+    )
     assert result["steps"] == 30 and result["warmup"] == 20 and result["steps_per_s"] > 0
 
 

@@ -25,8 +25,13 @@ HIGH = np.array([1.0, 5.0])
 
 def transition(i, obs_dim=3, act_dim=2):
     """Transition number i, every field derived from i so rows can be told apart and matched."""
-    return (np.full(obs_dim, i + 1.0), np.full(act_dim, (i + 1.0) / 100.0), 10.0 * (i + 1),
-            np.full(obs_dim, -(i + 1.0)), i % 3 == 0)
+    return (
+        np.full(obs_dim, i + 1.0),
+        np.full(act_dim, (i + 1.0) / 100.0),
+        10.0 * (i + 1),
+        np.full(obs_dim, -(i + 1.0)),
+        i % 3 == 0,
+    )
 
 
 def filled(capacity, count, obs_dim=3, act_dim=2):
@@ -200,8 +205,7 @@ def test_make_env_module_form_imports_and_registers():
     try:
         np.testing.assert_array_equal(env.action_space.low, LOW)
         np.testing.assert_array_equal(env.action_space.high, HIGH)
-        assert envs.space_signature(env) == {"obs_dim": 3, "act_dim": 2, "act_low": [-3.0, 0.0],
-                                             "act_high": [1.0, 5.0]}
+        assert envs.space_signature(env) == {"obs_dim": 3, "act_dim": 2, "act_low": [-3.0, 0.0], "act_high": [1.0, 5.0]}
         env.reset(seed=0)
         scaler = envs.ActionScaler(env.action_space.low, env.action_space.high)
         _, reward, _, _, _ = env.step(scaler.to_env(np.zeros(2)))
@@ -210,8 +214,9 @@ def test_make_env_module_form_imports_and_registers():
         env.close()
 
 
-@pytest.mark.parametrize("env_id,word", [("toy_envs:AcedToyUnbounded-v0", "unbounded"),
-                                         ("toy_envs:AcedToyImageObs-v0", "flat")])
+@pytest.mark.parametrize(
+    "env_id,word", [("toy_envs:AcedToyUnbounded-v0", "unbounded"), ("toy_envs:AcedToyImageObs-v0", "flat")]
+)
 def test_make_env_rejects_unbounded_actions_and_non_flat_observations(env_id, word):
     with pytest.raises(envs.EnvError, match=word):
         envs.make_env(env_id)

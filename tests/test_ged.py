@@ -13,12 +13,12 @@ import math
 
 import numpy as np
 import pytest
+from conftest import numerical_grad
 from hypothesis import assume, given
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from aced_cli import ged
-from conftest import numerical_grad
 
 EPS = 1e-6  # the pair-term eps of DESIGN Sec. 1 (the authors' value)
 
@@ -78,7 +78,9 @@ def polar_box(f, w, h):
         th = lo + (hi - lo) * _TH
         R = rmax(th)[:, None]
         r = R * _T[None, :] ** 4
-        total += float(np.sum((hi - lo) * _WH[:, None] * _W[None, :] * f(r, th[:, None]) * r * 4.0 * R * _T[None, :] ** 3))
+        total += float(
+            np.sum((hi - lo) * _WH[:, None] * _W[None, :] * f(r, th[:, None]) * r * 4.0 * R * _T[None, :] ** 3)
+        )
     return total
 
 
@@ -91,7 +93,9 @@ def uniform_term_2d(ref_phi, x):
 
 def pair_const_2d(ref_phi, power=1):
     """E phi(||y - y'||^2)^power on [-1,1]^2: y - y' has density prod_d (2 - |t_d|)/4."""
-    return 4.0 * polar_box(lambda r, th: ref_phi(r * r) ** power * (2 - r * np.cos(th)) * (2 - r * np.sin(th)) / 16.0, 2.0, 2.0)
+    return 4.0 * polar_box(
+        lambda r, th: ref_phi(r * r) ** power * (2 - r * np.cos(th)) * (2 - r * np.sin(th)) / 16.0, 2.0, 2.0
+    )
 
 
 def exact_F_per_dim(ref_phi, marginals):
@@ -99,7 +103,9 @@ def exact_F_per_dim(ref_phi, marginals):
     total = 0.0
     for atoms, w in marginals:
         atoms, w = np.asarray(atoms, float), np.asarray(w, float)
-        pair = sum(w[k] * w[l] * float(ref_phi((atoms[k] - atoms[l]) ** 2 + EPS)) for k in range(len(w)) for l in range(len(w)))
+        pair = sum(
+            w[k] * w[j] * float(ref_phi((atoms[k] - atoms[j]) ** 2 + EPS)) for k in range(len(w)) for j in range(len(w))
+        )
         uni = sum(w[k] * m_quad(ref_phi, atoms[k]) for k in range(len(w)))
         total += pair - 2.0 * uni + pair_const_quad(ref_phi)
     return total
@@ -143,7 +149,9 @@ def test_phi_values_by_hand():
     assert ged.get_phi("exp-0.5")(2.0) == pytest.approx(1.0 - math.exp(-1.0), rel=1e-15)
 
 
-@pytest.mark.parametrize("bad", ["foo", "power", "power-1.5", "power-1", "power-0", "exp--1", "log1p-0", "frac-0", "log-2", ""])
+@pytest.mark.parametrize(
+    "bad", ["foo", "power", "power-1.5", "power-1", "power-0", "exp--1", "log1p-0", "frac-0", "log-2", ""]
+)
 def test_get_phi_rejects_unknown_names_listing_valid_forms(bad):
     with pytest.raises(ValueError) as err:
         ged.get_phi(bad)
@@ -362,9 +370,9 @@ def test_regularizer_joint_value_matches_quadrature_with_many_uniform_draws(name
     u = np.random.default_rng(4).uniform(-1, 1, size=(M, n))
     se_const = math.sqrt((pair_const_2d(phi, 2) - pair_const_2d(phi) ** 2) / 2**21)  # joint_pair_constant's MC
     for b in range(B):
-        pair = sum(
-            float(phi(np.sum((a[i, b] - a[j, b]) ** 2) + EPS)) for i in range(N) for j in range(N) if i != j
-        ) / (N * (N - 1))
+        pair = sum(float(phi(np.sum((a[i, b] - a[j, b]) ** 2) + EPS)) for i in range(N) for j in range(N) if i != j) / (
+            N * (N - 1)
+        )
         uniform = -2.0 / N * sum(uniform_term_2d(phi, a[i, b]) for i in range(N))
         exact = pair + uniform + pair_const_2d(phi)
         per_draw = -2.0 / N * sum(phi(np.sum((a[i, b] - u) ** 2, axis=1)) for i in range(N))
@@ -425,9 +433,9 @@ def test_estimator_is_unbiased_joint_2d(name, N):
     phi = REF_PHI[name]
     K = len(JOINT_W)
     pair = sum(
-        JOINT_W[k] * JOINT_W[l] * float(phi(np.sum((JOINT_ATOMS[k] - JOINT_ATOMS[l]) ** 2) + EPS))
+        JOINT_W[k] * JOINT_W[j] * float(phi(np.sum((JOINT_ATOMS[k] - JOINT_ATOMS[j]) ** 2) + EPS))
         for k in range(K)
-        for l in range(K)
+        for j in range(K)
     )
     uniform = sum(JOINT_W[k] * uniform_term_2d(phi, JOINT_ATOMS[k]) for k in range(K))
     exact = pair - 2.0 * uniform + pair_const_2d(phi)

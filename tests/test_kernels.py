@@ -116,8 +116,10 @@ def test_adam_matches_numpy_over_many_steps(calls):
         grad_rng = np.random.default_rng(5)
         with kernels.use(on):
             for step in range(60):
-                grads = {k: (grad_rng.standard_normal(p.shape) * 10.0 ** grad_rng.integers(-8, 3)).astype(p.dtype)
-                         for k, p in params.items()}
+                grads = {
+                    k: (grad_rng.standard_normal(p.shape) * 10.0 ** grad_rng.integers(-8, 3)).astype(p.dtype)
+                    for k, p in params.items()
+                }
                 if step % 7 == 0:
                     grads["W"][0] = 0.0  # dead units: moments decay towards zero
                 opt.step(params, grads)
@@ -143,9 +145,18 @@ def test_polyak_matches_numpy(calls):
 
 
 @needs_numba
-@pytest.mark.parametrize("overrides", [dict(policy="dm"), dict(policy="sg"), dict(policy="nn"), dict(policy="gm"),
-                                       dict(policy="sg", reg="entropy"), dict(policy="sg", n_samples=8, n_q=2)],
-                         ids=["dm", "sg", "nn", "gm", "sac", "sg-n8-nq2"])
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        dict(policy="dm"),
+        dict(policy="sg"),
+        dict(policy="nn"),
+        dict(policy="gm"),
+        dict(policy="sg", reg="entropy"),
+        dict(policy="sg", n_samples=8, n_q=2),
+    ],
+    ids=["dm", "sg", "nn", "gm", "sac", "sg-n8-nq2"],
+)
 def test_whole_updates_are_bit_identical_with_and_without_the_kernels(calls, overrides):
     """Same seed, same run, numba or not: every array of the agent after 8 full-size updates."""
     config = TrainConfig(**overrides)
@@ -188,8 +199,15 @@ def test_the_power_pair_term_matches_numpy(calls, n_samples, phi, need_grad):
 
 
 @needs_numba
-@pytest.mark.parametrize("phi, per_dim, dtype", [("log", True, np.float32), ("power-0.3", True, np.float32),
-                                                 ("power-0.25", False, np.float32), ("power-0.25", True, np.float64)])
+@pytest.mark.parametrize(
+    "phi, per_dim, dtype",
+    [
+        ("log", True, np.float32),
+        ("power-0.3", True, np.float32),
+        ("power-0.25", False, np.float32),
+        ("power-0.25", True, np.float64),
+    ],
+)
 def test_other_pair_terms_take_the_numpy_path(calls, phi, per_dim, dtype):
     a = np.tanh(np.random.default_rng(10).standard_normal((4, 8, 2)))
     ged.regularizer_value_and_grad(a, phi, per_dim=per_dim, rng=np.random.default_rng(0), dtype=dtype)
@@ -206,8 +224,11 @@ def test_other_arrays_take_the_numpy_path(calls):
     d = rng.standard_normal((3, 5)).astype(np.float32)
     y_t = rng.standard_normal((5, 6)).astype(np.float32).T
     b = rng.standard_normal(5).astype(np.float32)
-    for fn, arrays in ((nn.bias_relu, (y64, b64)), (lambda h_, d_: nn.relu_backward_rows(h_, rows, d_), (h_t, d)),
-                       (nn.bias_relu, (y_t, b))):
+    for fn, arrays in (
+        (nn.bias_relu, (y64, b64)),
+        (lambda h_, d_: nn.relu_backward_rows(h_, rows, d_), (h_t, d)),
+        (nn.bias_relu, (y_t, b)),
+    ):
         on, off = [], []
         for out, flag in ((on, True), (off, False)):
             copies = [np.array(a, order="K") if a.flags.c_contiguous else a.copy(order="F") for a in arrays]
@@ -275,12 +296,14 @@ def test_a_numba_that_cannot_compile_warns_and_leaves_numpy(monkeypatch):
 
 def test_float64_work_never_loads_numba():
     """The bandit and the gradient checks run in float64: they must not pay numba's start-up."""
-    code = ("import sys, numpy as np; from aced_cli import ged, nn\n"
-            "p = nn.init_mlp(np.random.default_rng(0), (3, 4, 1), dtype=np.float64)\n"
-            "y, cache = nn.forward(p, np.ones((2, 3)))\n"
-            "_, grads = nn.backward(p, cache, np.ones((2, 1)))\n"
-            "nn.Adam(p).step(p, grads); nn.polyak_update(p, grads, 0.5)\n"
-            "ged.regularizer_value_and_grad(np.zeros((4, 2, 1)), 'power-0.25')\n"
-            "print('numba' in sys.modules)")
+    code = (
+        "import sys, numpy as np; from aced_cli import ged, nn\n"
+        "p = nn.init_mlp(np.random.default_rng(0), (3, 4, 1), dtype=np.float64)\n"
+        "y, cache = nn.forward(p, np.ones((2, 3)))\n"
+        "_, grads = nn.backward(p, cache, np.ones((2, 1)))\n"
+        "nn.Adam(p).step(p, grads); nn.polyak_update(p, grads, 0.5)\n"
+        "ged.regularizer_value_and_grad(np.zeros((4, 2, 1)), 'power-0.25')\n"
+        "print('numba' in sys.modules)"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"

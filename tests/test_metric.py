@@ -111,11 +111,11 @@ def test_energy_distance2_matches_brute_force(name, per_dim):
     def e(p, wp, q, wq):
         total = 0.0
         for k in range(len(wp)):
-            for l in range(len(wq)):
+            for j in range(len(wq)):
                 if per_dim:
-                    total += wp[k] * wq[l] * sum(phi((p[k, d] - q[l, d]) ** 2 + EPS) for d in range(p.shape[1]))
+                    total += wp[k] * wq[j] * sum(phi((p[k, d] - q[j, d]) ** 2 + EPS) for d in range(p.shape[1]))
                 else:
-                    total += wp[k] * wq[l] * phi(sum((p[k, d] - q[l, d]) ** 2 for d in range(p.shape[1])) + EPS)
+                    total += wp[k] * wq[j] * phi(sum((p[k, d] - q[j, d]) ** 2 for d in range(p.shape[1])) + EPS)
         return total
 
     expected = 2 * e(x, wx, y, wy) - e(x, wx, x, wx) - e(y, wy, y, wy)

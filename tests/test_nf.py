@@ -3,8 +3,8 @@ Jacobian, the density against histograms of its own samples, invertibility for a
 
 import numpy as np
 import pytest
-
 from conftest import assert_grads_close, fd_param_grads, numerical_grad
+
 from aced_cli import actors
 
 HIDDEN = (5, 4)
@@ -30,8 +30,12 @@ def test_radial_log_det_is_the_log_det_of_the_jacobian(n):
         x = rng.normal(size=n)
         y, cache = actors.radial_forward(x[None], z0, alpha, beta)
         log_det = actors.radial_log_det(cache, alpha, beta)
-        jac = np.stack([numerical_grad(lambda v, i=i: actors.radial_forward(v[None], z0, alpha, beta)[0][0, i], x)
-                        for i in range(n)])
+        jac = np.stack(
+            [
+                numerical_grad(lambda v, i=i: actors.radial_forward(v[None], z0, alpha, beta)[0][0, i], x)
+                for i in range(n)
+            ]
+        )
         assert log_det[0] == pytest.approx(np.log(abs(np.linalg.det(jac))), abs=1e-6)
 
 
@@ -83,7 +87,7 @@ def radial_inverse(y, z0, alpha, beta):
 def reference_log_density(actor, params, obs, a, log_dets=True):
     """log q(a) for one state from the action alone: arctanh, the blocks inverted, the Gaussian."""
     out = actors.nn.forward(params, obs)[0]
-    mu, log_std = out[0, : actor.act_dim], np.clip(out[0, actor.act_dim:], -20, 2)
+    mu, log_std = out[0, : actor.act_dim], np.clip(out[0, actor.act_dim :], -20, 2)
     x = np.arctanh(a)
     log_q = -np.log(1.0 - a * a).sum(axis=-1)
     for k in reversed(range(actor.blocks)):
@@ -120,6 +124,7 @@ def test_the_density_is_the_density_of_the_samples(act_dim, bins):
     full = counts > 2000
     assert full.sum() >= (15 if act_dim == 1 else 40)
     assert q.sum() * cell == pytest.approx(1.0, abs=0.01)  # a density: it integrates to one over the box
+
     def off(density):  # counts beyond 4 binomial standard deviations (plus 1% for the midpoint rule)
         m = density.reshape(sum(((bins, sub),) * act_dim, ())).sum(axis=tuple(range(1, 2 * act_dim, 2))) * cell
         expected = a.shape[0] * m[full]
@@ -152,17 +157,36 @@ def test_init_is_the_squashed_gaussian_and_mode_follows_the_flow():
 from aced_cli.checkpoint import load_npz, load_policy, save_npz  # noqa: E402
 from aced_cli.cli import main  # noqa: E402
 
-TINY = ["--env", "Pendulum-v1", "--steps", "400", "--learning-starts", "200", "--eval-every", "200",
-        "--eval-episodes", "1", "--hidden", "16,16", "--batch-size", "32", "--quiet"]
+TINY = [
+    "--env",
+    "Pendulum-v1",
+    "--steps",
+    "400",
+    "--learning-starts",
+    "200",
+    "--eval-every",
+    "200",
+    "--eval-episodes",
+    "1",
+    "--hidden",
+    "16,16",
+    "--batch-size",
+    "32",
+    "--quiet",
+]
 
 
-@pytest.mark.parametrize("flags, saved, check", [
-    (["--policy", "nf"], {"policy": "nf"}, lambda a: a["actor/flow3_beta"].shape == (1,)),
-    (["--policy", "nf", "--reg", "entropy"], {"policy": "nf", "reg": "entropy"}, lambda a: "actor/flow0_z0" in a),
-    (["--atoms", "4"], {"atoms": 4}, lambda a: a["actor/W2"].shape == (16, 4)),
-    (["--policy", "gm", "--noise-dim", "5"], {"noise_dim": 5}, lambda a: a["actor/W0"].shape == (3 + 5, 16)),
-    (["--joint", "--joint-samples", "4"], {"joint": True, "joint_samples": 4}, lambda a: True),
-], ids=["nf", "sac-nf", "atoms", "noise-dim", "joint"])
+@pytest.mark.parametrize(
+    "flags, saved, check",
+    [
+        (["--policy", "nf"], {"policy": "nf"}, lambda a: a["actor/flow3_beta"].shape == (1,)),
+        (["--policy", "nf", "--reg", "entropy"], {"policy": "nf", "reg": "entropy"}, lambda a: "actor/flow0_z0" in a),
+        (["--atoms", "4"], {"atoms": 4}, lambda a: a["actor/W2"].shape == (16, 4)),
+        (["--policy", "gm", "--noise-dim", "5"], {"noise_dim": 5}, lambda a: a["actor/W0"].shape == (3 + 5, 16)),
+        (["--joint", "--joint-samples", "4"], {"joint": True, "joint_samples": 4}, lambda a: True),
+    ],
+    ids=["nf", "sac-nf", "atoms", "noise-dim", "joint"],
+)
 def test_a_setting_is_saved_and_rebuilt_by_eval_and_resume(flags, saved, check, tmp_path, capsys):
     import json
 
@@ -188,8 +212,10 @@ def test_a_checkpoint_this_version_cannot_build_is_one_sentence(tmp_path, capsys
     save_npz(tmp_path / "unknown.npz", arrays, dict(meta, config=dict(meta["config"], policy="diffusion")))
     capsys.readouterr()
     assert main(["eval", str(tmp_path / "newer.npz")]) == 2
-    assert capsys.readouterr().err == (f"aced: error: {tmp_path / 'newer.npz'} has settings this version of aced does "
-                                       "not know (flow_blocks); it was written by a newer aced-cli\n")
+    assert capsys.readouterr().err == (
+        f"aced: error: {tmp_path / 'newer.npz'} has settings this version of aced does "
+        "not know (flow_blocks); it was written by a newer aced-cli\n"
+    )
     assert main(["eval", str(tmp_path / "unknown.npz")]) == 2
     err = capsys.readouterr().err
     assert "holds a run this version of aced cannot build: unknown policy 'diffusion'" in err and err.count("\n") == 1

@@ -12,12 +12,12 @@ import math
 
 import numpy as np
 import pytest
+from conftest import numerical_grad
 from hypothesis import assume, given
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from aced_cli import nn
-from conftest import numerical_grad
 
 # ---------------------------------------------------------------------------
 # Independent references
@@ -499,12 +499,15 @@ def test_backward_input_selected_matches_the_masked_full_backward(sizes):
     dy_full[member, np.arange(9)] = dy
     expected, _ = nn.backward(params, cache, dy_full, param_grads=False)
     np.testing.assert_allclose(nn.backward_input_selected(params, cache, member, dy), expected, rtol=1e-12, atol=1e-14)
+
     # and against finite differences of sum(dy * y[member, row])
     def loss(xv):
         y, _ = nn.forward(params, xv)
         return float(np.sum(dy * y[member, np.arange(9)]))
-    np.testing.assert_allclose(nn.backward_input_selected(params, cache, member, dy), numerical_grad(loss, x),
-                               rtol=1e-6, atol=1e-8)
+
+    np.testing.assert_allclose(
+        nn.backward_input_selected(params, cache, member, dy), numerical_grad(loss, x), rtol=1e-6, atol=1e-8
+    )
 
 
 def test_backward_without_input_grad_skips_dx_only():

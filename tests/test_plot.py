@@ -5,11 +5,11 @@ import sys
 
 import numpy as np
 import pytest
+from test_report import SAC, write_run
 
 from aced_cli import plot as pl
 from aced_cli.cli import main
 from aced_cli.runs import find_runs, read_run
-from test_report import SAC, write_run
 
 
 def test_the_mean_and_band_over_seeds_by_hand(tmp_path):
@@ -37,8 +37,12 @@ def test_time_axis_and_other_metrics(tmp_path):
 
 def _two_envs(tmp_path):
     for seed in (0, 1):
-        write_run(tmp_path / f"h{seed}", [(100, 10.0 + seed), (200, 50.0), (300, 80.0 - seed)], env="Hopper-v4", seed=seed)
-        write_run(tmp_path / f"s{seed}", [(100, 5.0), (200, 20.0 + seed), (300, 30.0)], env="Hopper-v4", seed=seed, **SAC)
+        write_run(
+            tmp_path / f"h{seed}", [(100, 10.0 + seed), (200, 50.0), (300, 80.0 - seed)], env="Hopper-v4", seed=seed
+        )
+        write_run(
+            tmp_path / f"s{seed}", [(100, 5.0), (200, 20.0 + seed), (300, 30.0)], env="Hopper-v4", seed=seed, **SAC
+        )
         write_run(tmp_path / f"c{seed}", [(100, 1.0), (200, 9.0 + seed)], env="HalfCheetah-v4", seed=seed)
     return tmp_path
 
@@ -66,22 +70,30 @@ def test_the_terminal_plot_without_a_file_or_without_matplotlib(tmp_path, capsys
     text = capsys.readouterr().out
     assert "HalfCheetah-v4: evaluation return against environment steps" in text
     assert "● dm-power-0.25 (2 seeds)" in text and "■ sac (2 seeds)" in text
-    hopper = text[text.index("Hopper-v4:"):]
+    hopper = text[text.index("Hopper-v4:") :]
     assert "80" in hopper.splitlines()[1] and "●" in hopper and "·" in hopper  # top tick, line, band
-    code = ("import sys; sys.modules['matplotlib'] = None; from aced_cli.cli import main; "
-            f"sys.exit(main(['plot', {str(root)!r}, '--out', {str(tmp_path / 'x.png')!r}]))")
+    code = (
+        "import sys; sys.modules['matplotlib'] = None; from aced_cli.cli import main; "
+        f"sys.exit(main(['plot', {str(root)!r}, '--out', {str(tmp_path / 'x.png')!r}]))"
+    )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2 and "Hopper-v4: evaluation return" in proc.stdout
-    assert proc.stderr.strip() == "aced: error: --out needs matplotlib: pip install 'aced-cli[plot]' (the curves are above)"
+    assert (
+        proc.stderr.strip()
+        == "aced: error: --out needs matplotlib: pip install 'aced-cli[plot]' (the curves are above)"
+    )
     assert not (tmp_path / "x.png").exists()
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--metric", "loss"], "unknown --metric 'loss'"),
-    (["--x", "episodes"], "unknown --x 'episodes'"),
-    (["--out", "/nonexistent/dir/x.png"], "the folder '/nonexistent/dir' does not exist"),
-    (["--metric", "alpha"], "no run has a 'alpha' value"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--metric", "loss"], "unknown --metric 'loss'"),
+        (["--x", "episodes"], "unknown --x 'episodes'"),
+        (["--out", "/nonexistent/dir/x.png"], "the folder '/nonexistent/dir' does not exist"),
+        (["--metric", "alpha"], "no run has a 'alpha' value"),
+    ],
+)
 def test_bad_plot_input_is_one_sentence(args, message, tmp_path, capsys):
     write_run(tmp_path / "a", [(100, 1.0)], env="Hopper-v4")
     assert main(["plot", str(tmp_path), *args]) == 2
@@ -92,12 +104,34 @@ def test_bad_plot_input_is_one_sentence(args, message, tmp_path, capsys):
 def test_info_and_the_train_summary_show_the_run_at_a_glance(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("COLUMNS", "200")
     run = tmp_path / "run"
-    assert main(["train", "--env", "Pendulum-v1", "--steps", "600", "--learning-starts", "200", "--eval-every",
-                 "200", "--eval-episodes", "1", "--hidden", "16,16", "--batch-size", "32", "--out", str(run)]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "--env",
+                "Pendulum-v1",
+                "--steps",
+                "600",
+                "--learning-starts",
+                "200",
+                "--eval-every",
+                "200",
+                "--eval-episodes",
+                "1",
+                "--hidden",
+                "16,16",
+                "--batch-size",
+                "32",
+                "--out",
+                str(run),
+            ]
+        )
+        == 0
+    )
     summary = capsys.readouterr().out
     evals = [e for _, e in read_run(run).evals]
     curve = pl.sparkline(evals)
-    assert len(curve) == 3 and f"eval curve" in summary and curve in summary
+    assert len(curve) == 3 and "eval curve" in summary and curve in summary
     assert main(["info", str(run)]) == 0
     text = capsys.readouterr().out
     best = max(evals)

@@ -57,12 +57,16 @@ def test_cells_and_the_ratio_against_hand_computed_figures(table):
     auc0 = ((10 + 30) / 2 * 100 + (30 + 20) / 2 * 100) / 200
     auc1 = ((50 + 40) / 2 * 100 + (40 + 70) / 2 * 100) / 200
     assert aced.stats("auc")[0] == pytest.approx((auc0 + auc1) / 2)
+    assert aced.stats("hours")[0] == pytest.approx(3.0 / 3600)  # the rows' time at step 300: 300 / 100 s
     ratio, lo, hi = report.ratios[("dm-power-0.25", "Hopper-v4")]
     assert ratio == pytest.approx(100 * 50 / 50)  # SAC's best: 60 and 40
     # with 2 seeds a side, the resampled ratio takes 16 equally likely values (each 6.25% > 2.5%):
     # the 95% interval runs from the smallest to the largest, computed here by enumeration
-    outcomes = [100 * np.mean(a) / np.mean(b) for a in itertools.product([30, 70], repeat=2)
-                for b in itertools.product([60, 40], repeat=2)]
+    outcomes = [
+        100 * np.mean(a) / np.mean(b)
+        for a in itertools.product([30, 70], repeat=2)
+        for b in itertools.product([60, 40], repeat=2)
+    ]
     assert (lo, hi) == pytest.approx((min(outcomes), max(outcomes)))
     assert (min(outcomes), max(outcomes)) == pytest.approx((100 * 30 / 60, 100 * 70 / 40))
 
@@ -70,6 +74,7 @@ def test_cells_and_the_ratio_against_hand_computed_figures(table):
 def test_the_horizon_cuts_the_curve(table):
     report = rp.build(find_runs([table]), horizon=200)
     aced = next(g for g in report.groups if g.env == "Hopper-v4" and g.label == "dm-power-0.25")
+    assert aced.stats("hours")[0] == pytest.approx(2.0 / 3600)  # the wall time at the horizon's last evaluation
     assert aced.stats("best")[0] == pytest.approx((30 + 50) / 2)
     assert aced.stats("final")[0] == pytest.approx((30 + 40) / 2)
 
@@ -90,8 +95,12 @@ def test_short_unfinished_and_empty_runs_are_marked_not_raised(tmp_path, capsys)
     text = capsys.readouterr().out
     row = next(ln for ln in text.splitlines() if ln.startswith("| Hopper-v4 | dm-power-0.25"))
     assert "| 3 (0,1,2) |" in row and "| 11 ± 1 |" in row and row.endswith("| †*∅ |")
-    for note in ("† a run of this cell was evaluated for fewer steps", "* a run of this cell is unfinished",
-                 "∅ a run of this cell has no evaluation yet", "no 'sac' runs found"):
+    for note in (
+        "† a run of this cell was evaluated for fewer steps",
+        "* a run of this cell is unfinished",
+        "∅ a run of this cell has no evaluation yet",
+        "no 'sac' runs found",
+    ):
         assert note in text
 
 
@@ -129,12 +138,15 @@ def test_markdown_csv_and_json_carry_the_same_figures(table, capsys, monkeypatch
     assert "Table 3: ACED / sac, final" in text and str(table / "a0") in text
 
 
-@pytest.mark.parametrize("args, message", [
-    (["nowhere"], "nowhere: no such folder"),
-    (["{empty}"], "no run folders"),
-    (["{empty}", "--metric", "median"], "unknown --metric 'median'"),
-    (["{empty}", "--csv", "--json"], "choose one of --markdown, --csv and --json"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["nowhere"], "nowhere: no such folder"),
+        (["{empty}"], "no run folders"),
+        (["{empty}", "--metric", "median"], "unknown --metric 'median'"),
+        (["{empty}", "--csv", "--json"], "choose one of --markdown, --csv and --json"),
+    ],
+)
 def test_bad_report_input_is_one_sentence(args, message, tmp_path, capsys):
     (tmp_path / "empty").mkdir()
     args = [a.replace("{empty}", str(tmp_path / "empty")) for a in args]

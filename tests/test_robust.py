@@ -47,8 +47,11 @@ def test_half_run_resumed_equals_full_run_bit_for_bit(policy, tmp_path):
     assert resumed.steps == 1200 and resumed.episodes == full.episodes == 6
     assert_bit_identical(arrays_of(tmp_path / "full"), arrays_of(tmp_path / "half"))
     # the replay buffers and the evaluations agree too
-    assert_bit_identical(load_npz(tmp_path / "full" / "buffer.npz", kind="aced-buffer")[0],
-                         load_npz(tmp_path / "half" / "buffer.npz", kind="aced-buffer")[0])
+    assert_bit_identical(
+        load_npz(tmp_path / "full" / "buffer.npz", kind="aced-buffer")[0],
+        load_npz(tmp_path / "half" / "buffer.npz", kind="aced-buffer")[0],
+    )
+
     def without_timing(run):
         rows = list(csv.DictReader(open(tmp_path / run / "progress.csv")))
         return [{k: v for k, v in r.items() if k not in ("time", "steps_per_s")} for r in rows]
@@ -74,8 +77,9 @@ def test_resume_mid_episode_starts_a_fresh_episode(tmp_path):
 
 
 def test_resume_refuses_what_it_cannot_continue(tmp_path, capsys):
-    aced_cli.train(env="Pendulum-v1", steps=100, learning_starts=50, eval_every=0, quiet=True,
-                   out=tmp_path / "run", **TINY)
+    aced_cli.train(
+        env="Pendulum-v1", steps=100, learning_starts=50, eval_every=0, quiet=True, out=tmp_path / "run", **TINY
+    )
     assert main(["train", "--resume", str(tmp_path / "nowhere")]) == 2
     assert "no such run folder" in capsys.readouterr().err
     assert main(["train", "--resume", str(tmp_path / "run"), "--steps", "50"]) == 2
@@ -131,8 +135,13 @@ def test_truncated_foreign_and_missing_files_are_refused(good_checkpoint, tmp_pa
     text.write_text("not a checkpoint")
     plain = tmp_path / "plain.npz"
     np.savez(plain, x=np.zeros(3))
-    cases = [(truncated, "not a readable"), (text, "not a readable"), (plain, "not an aced checkpoint"),
-             (tmp_path / "missing.npz", "no such file"), (tmp_path, "is a folder")]
+    cases = [
+        (truncated, "not a readable"),
+        (text, "not a readable"),
+        (plain, "not an aced checkpoint"),
+        (tmp_path / "missing.npz", "no such file"),
+        (tmp_path, "is a folder"),
+    ]
     for path, message in cases:
         assert main(["eval", str(path)]) == 2, path
         err = capsys.readouterr().err
@@ -186,9 +195,26 @@ def test_checkpoints_are_written_atomically(good_checkpoint, tmp_path, monkeypat
 
 def _start_training(out, steps=200_000):
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    cmd = [sys.executable, "-m", "aced_cli", "train", "--env", "Pendulum-v1", "--steps", str(steps),
-           "--learning-starts", "100", "--eval-every", "0", "--hidden", "16,16", "--batch-size", "32",
-           "--out", str(out)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "aced_cli",
+        "train",
+        "--env",
+        "Pendulum-v1",
+        "--steps",
+        str(steps),
+        "--learning-starts",
+        "100",
+        "--eval-every",
+        "0",
+        "--hidden",
+        "16,16",
+        "--batch-size",
+        "32",
+        "--out",
+        str(out),
+    ]
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
 
 
@@ -248,7 +274,7 @@ class NanAfterEnv(gym.Env):
 
     def step(self, action):
         self.total += 1
-        reward = float("nan") if self.total > 400 else -float(action[0]) ** 2
+        reward = float("nan") if self.total > 400 else -(float(action[0]) ** 2)
         return np.zeros(2), reward, False, False, {}
 
 
@@ -257,9 +283,26 @@ gym.register("AcedNanAfter-v0", entry_point=NanAfterEnv, max_episode_steps=50)
 
 def test_divergence_stops_the_run_and_keeps_the_last_good_checkpoint(tmp_path, capsys):
     out = tmp_path / "run"
-    argv = ["train", "--env", "AcedNanAfter-v0", "--steps", "2000", "--learning-starts", "100",
-            "--eval-every", "300", "--eval-episodes", "1", "--hidden", "8,8", "--batch-size", "16",
-            "--out", str(out), "--quiet"]
+    argv = [
+        "train",
+        "--env",
+        "AcedNanAfter-v0",
+        "--steps",
+        "2000",
+        "--learning-starts",
+        "100",
+        "--eval-every",
+        "300",
+        "--eval-episodes",
+        "1",
+        "--hidden",
+        "8,8",
+        "--batch-size",
+        "16",
+        "--out",
+        str(out),
+        "--quiet",
+    ]
     code = main(argv)
     err = capsys.readouterr().err
     assert code == 3
@@ -270,8 +313,16 @@ def test_divergence_stops_the_run_and_keeps_the_last_good_checkpoint(tmp_path, c
     assert meta["step"] == 300  # the last evaluation before the NaN rewards
     assert all(np.all(np.isfinite(a)) for a in arrays.values())
     with pytest.raises(TrainingDiverged):
-        aced_cli.train(env="AcedNanAfter-v0", steps=2000, learning_starts=100, eval_every=0, quiet=True,
-                       out=tmp_path / "api", hidden=(8, 8), batch_size=16)
+        aced_cli.train(
+            env="AcedNanAfter-v0",
+            steps=2000,
+            learning_starts=100,
+            eval_every=0,
+            quiet=True,
+            out=tmp_path / "api",
+            hidden=(8, 8),
+            batch_size=16,
+        )
 
 
 # ---------------------------------------------------------------------------
@@ -279,8 +330,17 @@ def test_divergence_stops_the_run_and_keeps_the_last_good_checkpoint(tmp_path, c
 
 
 def test_a_buffer_beyond_half_the_free_memory_is_refused(tmp_path, capsys):
-    argv = ["train", "--env", "Pendulum-v1", "--steps", str(10**12), "--buffer-size", str(10**12),
-            "--out", str(tmp_path / "run")]
+    argv = [
+        "train",
+        "--env",
+        "Pendulum-v1",
+        "--steps",
+        str(10**12),
+        "--buffer-size",
+        str(10**12),
+        "--out",
+        str(tmp_path / "run"),
+    ]
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert "GiB" in err and "--force" in err and "--buffer-size" in err
@@ -289,7 +349,11 @@ def test_a_buffer_beyond_half_the_free_memory_is_refused(tmp_path, capsys):
 def test_an_unwritable_out_is_one_sentence(tmp_path, capsys):
     blocker = tmp_path / "file"
     blocker.write_text("")
-    assert main(["train", "--env", "Pendulum-v1", "--steps", "10", "--learning-starts", "5",
-                 "--out", str(blocker / "run")]) == 2
+    assert (
+        main(
+            ["train", "--env", "Pendulum-v1", "--steps", "10", "--learning-starts", "5", "--out", str(blocker / "run")]
+        )
+        == 2
+    )
     err = capsys.readouterr().err
     assert "run folder" in err and len(err.strip().splitlines()) == 1

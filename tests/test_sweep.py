@@ -18,8 +18,22 @@ from aced_cli.variants import PRESETS, VariantError, parse_train_flags, parse_va
 
 TESTS = Path(__file__).parent
 # tiny runs: 600 steps of Pendulum with 16x16 networks, an evaluation every 200 steps
-TINY = ["--steps", "600", "--learning-starts", "200", "--eval-every", "200", "--eval-episodes", "1",
-        "--hidden", "16,16", "--batch-size", "32", "--buffer-size", "5000"]
+TINY = [
+    "--steps",
+    "600",
+    "--learning-starts",
+    "200",
+    "--eval-every",
+    "200",
+    "--eval-episodes",
+    "1",
+    "--hidden",
+    "16,16",
+    "--batch-size",
+    "32",
+    "--buffer-size",
+    "5000",
+]
 
 
 @pytest.fixture(autouse=True)
@@ -37,7 +51,7 @@ def test_a_sweep_runs_the_grid_then_skips_it_then_resumes_it_longer(tmp_path, ca
     out = tmp_path / "sw"
     assert _sweep(out, "--variants", "dm-power-0.25,sac", "--seeds", "2", "--jobs", "2") == 0
     runs = {(v, s): read_run(out / "Pendulum-v1" / v / f"s{s}") for v in ("dm-power-0.25", "sac") for s in (0, 1)}
-    for (variant, seed), run in runs.items():
+    for (_variant, seed), run in runs.items():
         assert run.finished and run.step == 600
         assert run.config.seed == seed and run.config.hidden == (16, 16)
         assert [r["step"] for r in run.rows] == [200, 400, 600]
@@ -68,13 +82,30 @@ def test_a_sweep_runs_the_grid_then_skips_it_then_resumes_it_longer(tmp_path, ca
         again = read_run(run.path)
         assert again.step == 800 and [r["step"] for r in again.rows] == [200, 400, 600, 800]
         assert again.rows[:3] == run.rows  # the first 600 steps' rows are kept as they were
-        assert "--resume" in (out / "logs" / f"Pendulum-v1__{again.path.parent.name}__s{again.config.seed}.log").read_text()
+        assert (
+            "--resume"
+            in (out / "logs" / f"Pendulum-v1__{again.path.parent.name}__s{again.config.seed}.log").read_text()
+        )
 
 
 def test_a_failed_run_is_reported_and_the_others_finish(tmp_path, capsys):
     out = tmp_path / "sw"
-    code = main(["sweep", "--envs", "toy_envs:AcedNanReward-v0,Pendulum-v1", "--variants", "dm-power-0.25",
-                 "--seeds", "1", "--jobs", "1", "--out", str(out), *TINY])
+    code = main(
+        [
+            "sweep",
+            "--envs",
+            "toy_envs:AcedNanReward-v0,Pendulum-v1",
+            "--variants",
+            "dm-power-0.25",
+            "--seeds",
+            "1",
+            "--jobs",
+            "1",
+            "--out",
+            str(out),
+            *TINY,
+        ]
+    )
     text = capsys.readouterr().out
     assert code == 1
     assert read_run(out / "Pendulum-v1" / "dm-power-0.25" / "s0").finished
@@ -105,9 +136,34 @@ def _wait_for(predicate, timeout=90.0):
 
 def test_ctrl_c_saves_every_run_and_the_same_command_finishes_the_sweep(tmp_path):
     out = tmp_path / "sw"
-    cmd = [sys.executable, "-m", "aced_cli", "sweep", "--envs", "Pendulum-v1", "--variants", "dm-power-0.25",
-           "--seeds", "2", "--jobs", "1", "--out", str(out), "--steps", "200000", "--learning-starts", "100",
-           "--eval-every", "0", "--hidden", "16,16", "--batch-size", "32", "--buffer-size", "5000"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "aced_cli",
+        "sweep",
+        "--envs",
+        "Pendulum-v1",
+        "--variants",
+        "dm-power-0.25",
+        "--seeds",
+        "2",
+        "--jobs",
+        "1",
+        "--out",
+        str(out),
+        "--steps",
+        "200000",
+        "--learning-starts",
+        "100",
+        "--eval-every",
+        "0",
+        "--hidden",
+        "16,16",
+        "--batch-size",
+        "32",
+        "--buffer-size",
+        "5000",
+    ]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     log = out / "logs" / "Pendulum-v1__dm-power-0.25__s0.log"
     assert _wait_for(lambda: log.exists() and "step " in log.read_text())
@@ -142,9 +198,11 @@ def test_a_sweep_runs_on_a_real_ray_instance(tmp_path, capsys):
 
 
 def test_without_ray_the_flag_says_how_to_install_it(tmp_path):
-    code = ("import sys; sys.modules['ray'] = None; from aced_cli.cli import main; "
-            f"sys.exit(main(['sweep', '--ray', 'local', '--envs', 'Pendulum-v1', '--seeds', '1', "
-            f"'--variants', 'sac', '--out', {str(tmp_path / 'sw')!r}]))")
+    code = (
+        "import sys; sys.modules['ray'] = None; from aced_cli.cli import main; "
+        f"sys.exit(main(['sweep', '--ray', 'local', '--envs', 'Pendulum-v1', '--seeds', '1', "
+        f"'--variants', 'sac', '--out', {str(tmp_path / 'sw')!r}]))"
+    )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2
     assert proc.stderr.strip() == "aced: error: --ray needs Ray: pip install 'aced-cli[ray]'"
@@ -157,18 +215,21 @@ def test_a_second_sweep_into_the_same_folder_is_refused(tmp_path, capsys):
     assert "another aced sweep is running into" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--variants", "dm-pwer-0.25"], "unknown variant 'dm-pwer-0.25' (did you mean dm-power-0.25?)"),
-    (["--seeds", "two"], "--seeds takes a count"),
-    (["--seeds", "0,0"], "seeds must be distinct"),
-    (["--phii", "log"], "unknown aced train option --phii in the options for every run (did you mean --phi?)"),
-    (["--seed", "3"], "--seed in the options for every run: the sweep sets it"),
-    (["--variants", "sac", "--n", "2"], "--n 2 contradicts variant 'sac'"),
-    (["--variants", "x=--n", "--seeds", "1"], "--n in variant 'x' needs a value"),
-    (["--n", "many"], "--n takes int, got 'many'"),
-    (["--variants", "sac", "--learning-starts", "900"], "--learning-starts (900) must be between 0 and --steps"),
-    (["--jobs", "-1"], "--jobs must be at least 1"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--variants", "dm-pwer-0.25"], "unknown variant 'dm-pwer-0.25' (did you mean dm-power-0.25?)"),
+        (["--seeds", "two"], "--seeds takes a count"),
+        (["--seeds", "0,0"], "seeds must be distinct"),
+        (["--phii", "log"], "unknown aced train option --phii in the options for every run (did you mean --phi?)"),
+        (["--seed", "3"], "--seed in the options for every run: the sweep sets it"),
+        (["--variants", "sac", "--n", "2"], "--n 2 contradicts variant 'sac'"),
+        (["--variants", "x=--n", "--seeds", "1"], "--n in variant 'x' needs a value"),
+        (["--n", "many"], "--n takes int, got 'many'"),
+        (["--variants", "sac", "--learning-starts", "900"], "--learning-starts (900) must be between 0 and --steps"),
+        (["--jobs", "-1"], "--jobs must be at least 1"),
+    ],
+)
 def test_bad_sweep_input_is_one_sentence(args, message, tmp_path, capsys):
     assert main(["sweep", "--envs", "Pendulum-v1", "--out", str(tmp_path / "sw"), "--steps", "600", *args]) == 2
     err = capsys.readouterr().err
@@ -197,15 +258,18 @@ def test_seeds_and_the_order_of_the_grid(tmp_path):
     assert sw.parse_seeds("0,4,7") == [0, 4, 7]
     specs = sw.plan(tmp_path, ["Hopper-v4", "Pendulum-v1"], parse_variants(["dm-power-0.25,sac"]), [0, 1], {})
     # seed-major: a sweep stopped early has every env and variant of its first seeds
-    assert [s.name for s in specs[:4]] == ["Hopper-v4/dm-power-0.25/s0", "Hopper-v4/sac/s0",
-                                           "Pendulum-v1/dm-power-0.25/s0", "Pendulum-v1/sac/s0"]
+    assert [s.name for s in specs[:4]] == [
+        "Hopper-v4/dm-power-0.25/s0",
+        "Hopper-v4/sac/s0",
+        "Pendulum-v1/dm-power-0.25/s0",
+        "Pendulum-v1/sac/s0",
+    ]
     assert specs[0].path == tmp_path / "Hopper-v4" / "dm-power-0.25" / "s0"
     assert sw.command(specs[1], threads=1)[3:7] == ["train", "--env", "Hopper-v4", "--policy"]
 
 
 def test_the_rate_and_eta_come_from_the_steps_runs_report(tmp_path, monkeypatch):
-    specs = sw.plan(tmp_path, ["Pendulum-v1"], parse_variants(["sac"]), [0, 1], {"steps": 1000,
-                                                                                 "learning_starts": 100})
+    specs = sw.plan(tmp_path, ["Pendulum-v1"], parse_variants(["sac"]), [0, 1], {"steps": 1000, "learning_starts": 100})
     specs[0].status, specs[1].status = "running", "queued"
     clock = iter([0.0, 100.0])
     monkeypatch.setattr(sw.time, "monotonic", lambda: next(clock))

@@ -12,10 +12,10 @@ import math
 
 import numpy as np
 import pytest
+from conftest import ref_m, ref_phi
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from conftest import ref_m, ref_phi
 from aced_cli import bandit
 
 EPS = 1e-6
@@ -76,16 +76,25 @@ def first_order_move(phi, c, L, alpha, t, eps):
     direction = -1.0 if c > 0 else 1.0
     for j in range(80):
         h = 0.1 / 2**j
-        lower = t * (2 * alpha * (1 - t) * (ref_phi(phi, h * h + eps) - ref_phi(phi, eps)) - L * h
-                     - 2 * alpha * (ref_m(phi, c + direction * h) - ref_m(phi, c)))
+        lower = t * (
+            2 * alpha * (1 - t) * (ref_phi(phi, h * h + eps) - ref_phi(phi, eps))
+            - L * h
+            - 2 * alpha * (ref_m(phi, c + direction * h) - ref_m(phi, c))
+        )
         if lower > 0:
             return direction * h, lower
     raise AssertionError(f"no h with a positive first-order gain for {phi}, c={c}, L={L}, alpha={alpha}")
 
 
 @THEOREMS
-@given(phi=st.sampled_from(["power-0.1", "power-0.25", "power-0.4", "log"]), L=st.floats(0.5, 10), alpha=st.floats(0.1, 2),
-       c=st.floats(-0.95, 0.95), shape=lipschitz_shapes, t=st.sampled_from([0.05, 0.3]))
+@given(
+    phi=st.sampled_from(["power-0.1", "power-0.25", "power-0.4", "log"]),
+    L=st.floats(0.5, 10),
+    alpha=st.floats(0.1, 2),
+    c=st.floats(-0.95, 0.95),
+    shape=lipschitz_shapes,
+    t=st.sampled_from([0.05, 0.3]),
+)
 def test_thm4_moving_a_little_mass_off_a_dirac_raises_the_objective(phi, L, alpha, c, shape, t):
     reward = lipschitz_reward(L, *shape)
     # z^K is taken exactly (eps = 0, the theorem's phi); log needs the estimator's eps (phi(0) = -inf)
@@ -111,8 +120,13 @@ def grid_alpha_for_no_dirac(phi, grid, L, margin):
 
 
 @THEOREMS
-@given(phi=st.sampled_from(["power-0.1", "power-0.25", "power-0.4", "log"]), grid=st.sampled_from([21, 41, 81]),
-       L=st.floats(0.5, 5), margin=st.floats(1.2, 4), shape=lipschitz_shapes)
+@given(
+    phi=st.sampled_from(["power-0.1", "power-0.25", "power-0.4", "log"]),
+    grid=st.sampled_from([21, 41, 81]),
+    L=st.floats(0.5, 5),
+    margin=st.floats(1.2, 4),
+    shape=lipschitz_shapes,
+)
 def test_thm4_on_a_fine_enough_grid_the_optimum_is_not_a_dirac(phi, grid, L, margin, shape):
     alpha = grid_alpha_for_no_dirac(phi, grid, L, margin)
     reward = lipschitz_reward(L, *shape)
@@ -146,16 +160,22 @@ def evaluate(W, R, P, gamma, bonus=0.0):
 
 
 @THEOREMS
-@given(n_states=st.integers(2, 4), gamma=st.floats(0.3, 0.9), alpha=st.floats(0.01, 1.0),
-       phi=st.sampled_from(["power-0.25", "power-0.5"]), seed=st.integers(0, 2**16))
+@given(
+    n_states=st.integers(2, 4),
+    gamma=st.floats(0.3, 0.9),
+    alpha=st.floats(0.01, 1.0),
+    phi=st.sampled_from(["power-0.25", "power-0.5"]),
+    seed=st.integers(0, 2**16),
+)
 @example(n_states=3, gamma=0.0, alpha=0.5, phi="power-0.25", seed=1)  # the bandit case
 @example(n_states=2, gamma=0.0, alpha=0.05, phi="power-0.5", seed=2)
 def test_thm5_the_regularized_optimum_loses_at_most_the_bound_in_the_mdp(n_states, gamma, alpha, phi, seed):
     rng = np.random.default_rng(seed)
     problem = bandit.grid_problem(phi, 21, "ged")
     G = problem.x.size
-    R = np.stack([bumps(rng.uniform(-1, 1, 2), rng.uniform(0, 1, 3), rng.uniform(0.1, 0.5))(problem.x)
-                  for _ in range(n_states)])  # (S, G)
+    R = np.stack(
+        [bumps(rng.uniform(-1, 1, 2), rng.uniform(0, 1, 3), rng.uniform(0.1, 0.5))(problem.x) for _ in range(n_states)]
+    )  # (S, G)
     P = rng.dirichlet(np.ones(n_states), size=(n_states, G))  # (S, G, S)
 
     # regularized value iteration; the inner max per state is the bandit solver (warm-started)

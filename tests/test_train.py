@@ -50,8 +50,9 @@ gym.register("AcedCounter-v0", entry_point=CounterEnv, max_episode_steps=7)
 def test_truncation_bootstraps_and_actions_map_to_env_bounds(tmp_path):
     CounterEnv.received = []
     steps = 400
-    result = aced_cli.train(env="AcedCounter-v0", steps=steps, learning_starts=200, eval_every=0, quiet=True,
-                            out=tmp_path / "run", **TINY)
+    result = aced_cli.train(
+        env="AcedCounter-v0", steps=steps, learning_starts=200, eval_every=0, quiet=True, out=tmp_path / "run", **TINY
+    )
     buf = result.buffer
     obs, next_obs, term, act = buf.obs[:steps], buf.next_obs[:steps], buf.terminated[:steps], buf.actions[:steps]
     received = np.array(CounterEnv.received[:steps])
@@ -76,8 +77,9 @@ def test_truncation_bootstraps_and_actions_map_to_env_bounds(tmp_path):
 
 def test_run_folder_checkpoints_and_policy(tmp_path):
     out = tmp_path / "run"
-    result = aced_cli.train(env="Pendulum-v1", steps=400, learning_starts=200, eval_every=200, quiet=True,
-                            out=out, **TINY)
+    result = aced_cli.train(
+        env="Pendulum-v1", steps=400, learning_starts=200, eval_every=200, quiet=True, out=out, **TINY
+    )
     assert {p.name for p in out.iterdir()} >= {"config.json", "progress.csv", "checkpoint.npz", "best.npz"}
     config = json.loads((out / "config.json").read_text())
     assert config["config"]["env"] == "Pendulum-v1" and config["config"]["phi"] == "power-0.25"
@@ -104,8 +106,19 @@ def test_run_folder_checkpoints_and_policy(tmp_path):
 
 
 def test_same_seed_same_run(tmp_path):
-    runs = [aced_cli.train(env="Pendulum-v1", steps=300, learning_starts=150, eval_every=300, quiet=True,
-                           out=tmp_path / f"run{i}", seed=seed, **TINY) for i, seed in enumerate((3, 3, 4))]
+    runs = [
+        aced_cli.train(
+            env="Pendulum-v1",
+            steps=300,
+            learning_starts=150,
+            eval_every=300,
+            quiet=True,
+            out=tmp_path / f"run{i}",
+            seed=seed,
+            **TINY,
+        )
+        for i, seed in enumerate((3, 3, 4))
+    ]
     a, b, c = (load_npz(r.run_dir / "checkpoint.npz")[0] for r in runs)
     assert a.keys() == b.keys()
     assert all(np.array_equal(a[k], b[k]) for k in a)
@@ -114,9 +127,33 @@ def test_same_seed_same_run(tmp_path):
 
 def test_cli_train_then_eval_json(tmp_path, capsys):
     out = tmp_path / "cli-run"
-    code = main(["train", "--env", "Pendulum-v1", "--steps", "300", "--learning-starts", "150",
-                 "--eval-every", "150", "--eval-episodes", "1", "--hidden", "16,16", "--batch-size", "32",
-                 "--out", str(out), "--policy", "sg", "--phi", "log", "--n", "3"])
+    code = main(
+        [
+            "train",
+            "--env",
+            "Pendulum-v1",
+            "--steps",
+            "300",
+            "--learning-starts",
+            "150",
+            "--eval-every",
+            "150",
+            "--eval-episodes",
+            "1",
+            "--hidden",
+            "16,16",
+            "--batch-size",
+            "32",
+            "--out",
+            str(out),
+            "--policy",
+            "sg",
+            "--phi",
+            "log",
+            "--n",
+            "3",
+        ]
+    )
     assert code == 0
     text = capsys.readouterr().out
     assert "settings" in text and "done" in text
@@ -134,23 +171,26 @@ def test_cli_train_then_eval_json(tmp_path, capsys):
     assert "stochastic" in capsys.readouterr().out
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["train", "--env", "NoSuchEnv-v9"], "NoSuchEnv-v9"),
-    (["train", "--env", "CartPole-v1"], "Box"),
-    (["train", "--n", "1"], "--n must be at least 2"),
-    (["train", "--seed", "-1"], "--seed must be a non-negative integer, got -1"),
-    (["train", "--phi", "power-1.5"], "0 < K < 1"),
-    (["train", "--phi", "cosine"], "valid forms"),
-    (["train", "--alpha", "-0.5"], "--alpha"),
-    (["train", "--alpha", "inf"], "--alpha must be 'auto' or a number >= 0, got inf"),
-    (["train", "--batch-size", "0"], "--batch-size"),
-    (["train", "--steps", "100", "--learning-starts", "200"], "--learning-starts"),
-    (["train", "--reg", "entropy", "--policy", "dm"], "--policy sg"),
-    (["train", "--hidden", "256,x"], "--hidden"),
-    (["eval", "does-not-exist.npz"], "no such file"),
-    (["bandit", "--seed", "-1"], "--seed must be a non-negative integer, got -1"),
-    (["eval", "x.npz", "--seed", "-1"], "--seed must be a non-negative integer, got -1"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["train", "--env", "NoSuchEnv-v9"], "NoSuchEnv-v9"),
+        (["train", "--env", "CartPole-v1"], "Box"),
+        (["train", "--n", "1"], "--n must be at least 2"),
+        (["train", "--seed", "-1"], "--seed must be a non-negative integer, got -1"),
+        (["train", "--phi", "power-1.5"], "0 < K < 1"),
+        (["train", "--phi", "cosine"], "valid forms"),
+        (["train", "--alpha", "-0.5"], "--alpha"),
+        (["train", "--alpha", "inf"], "--alpha must be 'auto' or a number >= 0, got inf"),
+        (["train", "--batch-size", "0"], "--batch-size"),
+        (["train", "--steps", "100", "--learning-starts", "200"], "--learning-starts"),
+        (["train", "--reg", "entropy", "--policy", "dm"], "--policy sg"),
+        (["train", "--hidden", "256,x"], "--hidden"),
+        (["eval", "does-not-exist.npz"], "no such file"),
+        (["bandit", "--seed", "-1"], "--seed must be a non-negative integer, got -1"),
+        (["eval", "x.npz", "--seed", "-1"], "--seed must be a non-negative integer, got -1"),
+    ],
+)
 def test_bad_input_is_one_sentence_and_exit_2(argv, message, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err
@@ -160,8 +200,21 @@ def test_bad_input_is_one_sentence_and_exit_2(argv, message, capsys):
 
 def test_out_holding_a_run_is_refused_unless_force(tmp_path, capsys):
     out = tmp_path / "run"
-    args = ["train", "--env", "Pendulum-v1", "--steps", "50", "--learning-starts", "50", "--eval-every", "0",
-            "--hidden", "8", "--out", str(out)]
+    args = [
+        "train",
+        "--env",
+        "Pendulum-v1",
+        "--steps",
+        "50",
+        "--learning-starts",
+        "50",
+        "--eval-every",
+        "0",
+        "--hidden",
+        "8",
+        "--out",
+        str(out),
+    ]
     assert main(args) == 0
     assert main(args) == 2
     assert "already holds a run" in capsys.readouterr().err
@@ -183,8 +236,21 @@ def test_usage_errors_exit_2_without_a_traceback(argv, capsys):
 
 def test_progress_rows_carry_the_action_grad_ratio_and_older_files_resume(tmp_path):
     run = tmp_path / "run"
-    tiny = ["--env", "Pendulum-v1", "--learning-starts", "200", "--eval-every", "200", "--eval-episodes", "1",
-            "--hidden", "16,16", "--batch-size", "32", "--quiet"]
+    tiny = [
+        "--env",
+        "Pendulum-v1",
+        "--learning-starts",
+        "200",
+        "--eval-every",
+        "200",
+        "--eval-episodes",
+        "1",
+        "--hidden",
+        "16,16",
+        "--batch-size",
+        "32",
+        "--quiet",
+    ]
     assert main(["train", *tiny, "--steps", "400", "--out", str(run)]) == 0
     rows = list(csv.DictReader(open(run / "progress.csv")))
     assert rows[0]["action_grad_ratio"] == "" and float(rows[1]["action_grad_ratio"]) > 0  # no update before 200
@@ -206,8 +272,14 @@ def test_progress_rows_carry_the_action_grad_ratio_and_older_files_resume(tmp_pa
 def test_valid_settings_pass_the_check():
     from aced_cli.config import TrainConfig, validate
 
-    for settings in (dict(alpha="0.3"), dict(alpha="0"), dict(policy="nf", reg="entropy", n_samples=1), dict(joint=True),
-                     dict(policy="gm", noise_dim=4), dict(atoms=1)):
+    for settings in (
+        dict(alpha="0.3"),
+        dict(alpha="0"),
+        dict(policy="nf", reg="entropy", n_samples=1),
+        dict(joint=True),
+        dict(policy="gm", noise_dim=4),
+        dict(atoms=1),
+    ):
         validate(TrainConfig(**settings))  # raises ConfigError on a refusal
 
 
@@ -241,8 +313,20 @@ def test_aced_train_applies_the_process_settings_and_the_library_leaves_them(tmp
     if before is None:
         pytest.skip("no OpenBLAS found in this process")
     flushes = sys.platform.startswith("linux") and platform.machine().lower() in ("x86_64", "aarch64")
-    args = ["train", "--env", "AcedProbe-v0", "--steps", "30", "--learning-starts", "30", "--eval-every", "0",
-            "--hidden", "8", "--quiet"]
+    args = [
+        "train",
+        "--env",
+        "AcedProbe-v0",
+        "--steps",
+        "30",
+        "--learning-starts",
+        "30",
+        "--eval-every",
+        "0",
+        "--hidden",
+        "8",
+        "--quiet",
+    ]
     try:
         set_blas_threads(1)
         ProbeEnv.seen = []
@@ -257,8 +341,16 @@ def test_aced_train_applies_the_process_settings_and_the_library_leaves_them(tmp
         # from Python, the process keeps its own settings; threads is only recorded
         set_blas_threads(1)
         ProbeEnv.seen = []
-        aced_cli.train(env="AcedProbe-v0", steps=30, learning_starts=30, eval_every=0, hidden=(8,), threads=2,
-                       quiet=True, out=tmp_path / "api")
+        aced_cli.train(
+            env="AcedProbe-v0",
+            steps=30,
+            learning_starts=30,
+            eval_every=0,
+            hidden=(8,),
+            threads=2,
+            quiet=True,
+            out=tmp_path / "api",
+        )
         # the seeded reset before the loop sees the caller's mode; the loop flushes subnormals either way
         assert len(ProbeEnv.seen) == 4 and ProbeEnv.seen[0] == (False, 1) and set(ProbeEnv.seen[1:]) == {(flushes, 1)}
     finally:

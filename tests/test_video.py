@@ -27,8 +27,31 @@ def gl():
 def hopper(tmp_path_factory):
     """A (barely trained) Hopper checkpoint: its episodes end within a few dozen steps."""
     out = tmp_path_factory.mktemp("hopper") / "run"
-    assert main(["train", "--env", "Hopper-v4", "--steps", "300", "--learning-starts", "200", "--eval-every", "300",
-                 "--eval-episodes", "1", "--hidden", "16,16", "--batch-size", "32", "--out", str(out), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "train",
+                "--env",
+                "Hopper-v4",
+                "--steps",
+                "300",
+                "--learning-starts",
+                "200",
+                "--eval-every",
+                "300",
+                "--eval-episodes",
+                "1",
+                "--hidden",
+                "16,16",
+                "--batch-size",
+                "32",
+                "--out",
+                str(out),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     return out / "best.npz"
 
 
@@ -72,12 +95,15 @@ def test_a_gif_reads_back(gl, hopper, tmp_path, capsys):
     assert first.std() > 5 and np.abs(last.astype(int) - first).mean() > 1
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--video", "{tmp}/x.avi"], "give a .mp4 or .gif file"),
-    (["--video", "{tmp}/nowhere/x.mp4"], "does not exist"),
-    (["--video", "{tmp}/x.mp4", "--video-size", "321x240"], "both sides must be even"),
-    (["--video", "{tmp}/x.mp4", "--video-size", "big"], "--video-size takes WIDTHxHEIGHT"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--video", "{tmp}/x.avi"], "give a .mp4 or .gif file"),
+        (["--video", "{tmp}/nowhere/x.mp4"], "does not exist"),
+        (["--video", "{tmp}/x.mp4", "--video-size", "321x240"], "both sides must be even"),
+        (["--video", "{tmp}/x.mp4", "--video-size", "big"], "--video-size takes WIDTHxHEIGHT"),
+    ],
+)
 def test_bad_video_input_is_one_sentence(args, message, hopper, tmp_path, capsys):
     assert main(["eval", str(hopper), *[a.replace("{tmp}", str(tmp_path)) for a in args]]) == 2
     err = capsys.readouterr().err
@@ -86,15 +112,20 @@ def test_bad_video_input_is_one_sentence(args, message, hopper, tmp_path, capsys
 
 
 def _run_without(hopper, tmp_path, setup, suffix=".mp4", env=None):
-    code = (f"import sys; {setup}; from aced_cli.cli import main; "
-            f"sys.exit(main(['eval', {str(hopper)!r}, '--video', {str(tmp_path / ('x' + suffix))!r}]))")
+    code = (
+        f"import sys; {setup}; from aced_cli.cli import main; "
+        f"sys.exit(main(['eval', {str(hopper)!r}, '--video', {str(tmp_path / ('x' + suffix))!r}]))"
+    )
     return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env)
 
 
 def test_without_the_video_extra_it_says_how_to_install_it(hopper, tmp_path):
     proc = _run_without(hopper, tmp_path, "sys.modules['imageio'] = None")
     assert proc.returncode == 2
-    assert proc.stderr.strip() == "aced: error: --video x.mp4 needs imageio and imageio-ffmpeg: pip install 'aced-cli[video]'"
+    assert (
+        proc.stderr.strip()
+        == "aced: error: --video x.mp4 needs imageio and imageio-ffmpeg: pip install 'aced-cli[video]'"
+    )
     proc = _run_without(hopper, tmp_path, "sys.modules['PIL'] = None", suffix=".gif")
     assert proc.stderr.strip() == "aced: error: --video x.gif needs Pillow: pip install 'aced-cli[video]'"
 
@@ -117,7 +148,23 @@ def test_each_working_backend_records_with_a_clean_exit(backend, hopper, tmp_pat
     if not vd.backend_works(backend):
         pytest.skip(f"MuJoCo's {backend} backend does not render on this machine")
     env = dict(os.environ, MUJOCO_GL=backend, PYOPENGL_PLATFORM=backend)
-    proc = subprocess.run([sys.executable, "-m", "aced_cli", "eval", str(hopper), "--episodes", "1", "--video",
-                           str(tmp_path / "x.mp4"), "--json"], capture_output=True, text=True, timeout=120, env=env)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "aced_cli",
+            "eval",
+            str(hopper),
+            "--episodes",
+            "1",
+            "--video",
+            str(tmp_path / "x.mp4"),
+            "--json",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+    )
     assert proc.returncode == 0 and proc.stderr == ""  # no finalizer tracebacks at exit
     assert json.loads(proc.stdout)["video"]["gl"] == backend

@@ -19,8 +19,9 @@ class AcedToyEnv(gym.Env):
     metadata = {"render_modes": []}
 
     def __init__(self, action_low=TOY_LOW, action_high=TOY_HIGH, obs_shape=(3,), render_mode=None):
-        self.action_space = spaces.Box(np.asarray(action_low, np.float32), np.asarray(action_high, np.float32),
-                                       dtype=np.float32)
+        self.action_space = spaces.Box(
+            np.asarray(action_low, np.float32), np.asarray(action_high, np.float32), dtype=np.float32
+        )
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=obs_shape, dtype=np.float32)
         self._t = 0
 
