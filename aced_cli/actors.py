@@ -15,6 +15,7 @@ Every actor has the same four calls, with parameters passed in and nothing store
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,8 +33,29 @@ DENSITY_POLICIES = ("sg", "nf")  # those with log_prob: the ones SAC's entropy c
 
 
 def standard_normal(rng: np.random.Generator, shape: tuple, dtype=np.float32) -> np.ndarray:
-    """N(0, 1) draws of ``shape`` from ``rng``, in ``dtype`` (the actors' reparameterization noise)."""
-    return rng.standard_normal(shape, dtype=dtype)
+    """N(0, 1) draws of ``shape`` from ``rng``: the actors' reparameterization noise.
+
+    float32 draws come from the Box-Muller transform on NumPy's SIMD float32 log, sin and
+    cos, which is cheaper than NumPy's float32 ziggurat at the sizes of N = 32 (measured in
+    docs/performance.md). The radius comes from float64 uniforms, so draws reach 8.5
+    standard deviations (float32 uniforms would stop them at 5.8). Other dtypes use
+    ``rng.standard_normal``.
+    """
+    if np.dtype(dtype) != np.float32:
+        return rng.standard_normal(shape, dtype=dtype)
+    size = math.prod(shape)
+    half = (size + 1) // 2
+    out = np.empty(2 * half, dtype=np.float32)
+    radius, second = out[:half], out[half:]
+    np.subtract(1.0, rng.random(half), out=radius, casting="same_kind")  # 1 - u in (0, 1]: log is finite
+    np.log(radius, out=radius)
+    radius *= -2.0
+    np.sqrt(radius, out=radius)  # R = sqrt(-2 log(1 - u))
+    theta = rng.random(half, dtype=np.float32)
+    theta *= np.float32(2.0 * np.pi)
+    np.multiply(radius, np.sin(theta), out=second)  # R sin(theta) and R cos(theta): independent N(0, 1)
+    radius *= np.cos(theta, out=theta)
+    return out[:size].reshape(shape)
 
 
 def _squash(pre: np.ndarray) -> np.ndarray:

@@ -24,11 +24,11 @@ FD_SETTINGS = settings(max_examples=15, deadline=None, derandomize=True, databas
 
 
 # ---------------------------------------------------------------------------
-# The normal draws of the reparameterization
+# The float32 normal draws (Box-Muller)
 
 
-def test_standard_normal_float32_passes_a_kolmogorov_smirnov_test_and_its_halves_are_independent():
-    z = actors.standard_normal(np.random.default_rng(0), (401, 499))
+def test_standard_normal_float32_passes_a_kolmogorov_smirnov_test_and_its_pairs_are_independent():
+    z = actors.standard_normal(np.random.default_rng(0), (401, 499))  # an odd size: one draw of a pair unused
     assert z.shape == (401, 499) and z.dtype == np.float32
     x = np.sort(z.ravel().astype(np.float64))
     n = x.size
@@ -38,17 +38,34 @@ def test_standard_normal_float32_passes_a_kolmogorov_smirnov_test_and_its_halves
     for power, mean, var in ((1, 0.0, 1.0), (2, 1.0, 2.0), (4, 3.0, 96.0)):  # E z^k and Var z^k
         assert abs(np.mean(x**power) - mean) < 4.0 * math.sqrt(var / n), power
     flat = z.ravel()[: 2 * (n // 2)].astype(np.float64)
-    first, second = flat[: n // 2], flat[n // 2 :]
-    assert abs(np.corrcoef(first, second)[0, 1]) < 4.0 / math.sqrt(n // 2)
-    assert abs(np.corrcoef(first**2, second**2)[0, 1]) < 4.0 / math.sqrt(n // 2)
+    cos_half, sin_half = flat[: n // 2], flat[n // 2 :]  # R cos(theta) and R sin(theta) of the same draws
+    assert abs(np.corrcoef(cos_half, sin_half)[0, 1]) < 4.0 / math.sqrt(n // 2)
+    assert abs(np.corrcoef(cos_half**2, sin_half**2)[0, 1]) < 4.0 / math.sqrt(n // 2)
     again = actors.standard_normal(np.random.default_rng(0), (401, 499))
     assert np.array_equal(z, again)
 
 
-@pytest.mark.parametrize("dtype", [np.float32, np.float64])
-def test_standard_normal_is_the_generators_own(dtype):
-    a = actors.standard_normal(np.random.default_rng(3), (4, 5), dtype)
-    assert a.dtype == dtype and np.array_equal(a, np.random.default_rng(3).standard_normal((4, 5), dtype=dtype))
+class _FixedUniforms:
+    """A stand-in Generator whose uniforms are given: the extreme ends of the radius."""
+
+    def __init__(self, u64, u32):
+        self.u64, self.u32 = u64, u32
+
+    def random(self, size, dtype=np.float64):
+        return np.full(size, self.u64 if dtype == np.float64 else self.u32, dtype=dtype)
+
+
+def test_standard_normal_reaches_the_tails_of_float64_uniforms():
+    largest_u = 1.0 - 2.0**-53  # the largest float64 below 1
+    z = actors.standard_normal(_FixedUniforms(largest_u, 0.0), (2,))
+    assert z[0] == pytest.approx(math.sqrt(-2.0 * math.log(2.0**-53)), rel=1e-6)  # 8.57 = R cos(0)
+    assert z[1] == 0.0  # R sin(0)
+    assert np.all(actors.standard_normal(_FixedUniforms(0.0, 0.25), (2,)) == 0.0)  # u = 0: R = 0
+
+
+def test_standard_normal_of_other_dtypes_is_numpys():
+    a = actors.standard_normal(np.random.default_rng(3), (4, 5), np.float64)
+    assert np.array_equal(a, np.random.default_rng(3).standard_normal((4, 5)))
 
 
 # ---------------------------------------------------------------------------

@@ -157,23 +157,10 @@ def test_init_is_the_squashed_gaussian_and_mode_follows_the_flow():
 from aced_cli.checkpoint import load_npz, load_policy, save_npz  # noqa: E402
 from aced_cli.cli import main  # noqa: E402
 
-TINY = [
-    "--env",
-    "Pendulum-v1",
-    "--steps",
-    "400",
-    "--learning-starts",
-    "200",
-    "--eval-every",
-    "200",
-    "--eval-episodes",
-    "1",
-    "--hidden",
-    "16,16",
-    "--batch-size",
-    "32",
-    "--quiet",
-]
+TINY = (
+    "--env Pendulum-v1 --steps 400 --learning-starts 200 --eval-every "
+    "200 --eval-episodes 1 --hidden 16,16 --batch-size 32 --quiet"
+).split()
 
 
 @pytest.mark.parametrize(

@@ -107,22 +107,10 @@ def test_info_and_the_train_summary_show_the_run_at_a_glance(tmp_path, capsys, m
     assert (
         main(
             [
-                "train",
-                "--env",
-                "Pendulum-v1",
-                "--steps",
-                "600",
-                "--learning-starts",
-                "200",
-                "--eval-every",
-                "200",
-                "--eval-episodes",
-                "1",
-                "--hidden",
-                "16,16",
-                "--batch-size",
-                "32",
-                "--out",
+                *(
+                    "train --env Pendulum-v1 --steps 600 --learning-starts 200 --eval-every "
+                    "200 --eval-episodes 1 --hidden 16,16 --batch-size 32 --out"
+                ).split(),
                 str(run),
             ]
         )

@@ -197,22 +197,9 @@ def _start_training(out, steps=200_000):
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     cmd = [
         sys.executable,
-        "-m",
-        "aced_cli",
-        "train",
-        "--env",
-        "Pendulum-v1",
-        "--steps",
+        *"-m aced_cli train --env Pendulum-v1 --steps".split(),
         str(steps),
-        "--learning-starts",
-        "100",
-        "--eval-every",
-        "0",
-        "--hidden",
-        "16,16",
-        "--batch-size",
-        "32",
-        "--out",
+        *"--learning-starts 100 --eval-every 0 --hidden 16,16 --batch-size 32 --out".split(),
         str(out),
     ]
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
@@ -284,22 +271,10 @@ gym.register("AcedNanAfter-v0", entry_point=NanAfterEnv, max_episode_steps=50)
 def test_divergence_stops_the_run_and_keeps_the_last_good_checkpoint(tmp_path, capsys):
     out = tmp_path / "run"
     argv = [
-        "train",
-        "--env",
-        "AcedNanAfter-v0",
-        "--steps",
-        "2000",
-        "--learning-starts",
-        "100",
-        "--eval-every",
-        "300",
-        "--eval-episodes",
-        "1",
-        "--hidden",
-        "8,8",
-        "--batch-size",
-        "16",
-        "--out",
+        *(
+            "train --env AcedNanAfter-v0 --steps 2000 --learning-starts 100 --eval-every "
+            "300 --eval-episodes 1 --hidden 8,8 --batch-size 16 --out"
+        ).split(),
         str(out),
         "--quiet",
     ]
@@ -331,10 +306,7 @@ def test_divergence_stops_the_run_and_keeps_the_last_good_checkpoint(tmp_path, c
 
 def test_a_buffer_beyond_half_the_free_memory_is_refused(tmp_path, capsys):
     argv = [
-        "train",
-        "--env",
-        "Pendulum-v1",
-        "--steps",
+        *"train --env Pendulum-v1 --steps".split(),
         str(10**12),
         "--buffer-size",
         str(10**12),

@@ -18,22 +18,10 @@ from aced_cli.variants import PRESETS, VariantError, parse_train_flags, parse_va
 
 TESTS = Path(__file__).parent
 # tiny runs: 600 steps of Pendulum with 16x16 networks, an evaluation every 200 steps
-TINY = [
-    "--steps",
-    "600",
-    "--learning-starts",
-    "200",
-    "--eval-every",
-    "200",
-    "--eval-episodes",
-    "1",
-    "--hidden",
-    "16,16",
-    "--batch-size",
-    "32",
-    "--buffer-size",
-    "5000",
-]
+TINY = (
+    "--steps 600 --learning-starts 200 --eval-every 200 --eval-episodes "
+    "1 --hidden 16,16 --batch-size 32 --buffer-size 5000"
+).split()
 
 
 @pytest.fixture(autouse=True)
@@ -92,16 +80,9 @@ def test_a_failed_run_is_reported_and_the_others_finish(tmp_path, capsys):
     out = tmp_path / "sw"
     code = main(
         [
-            "sweep",
-            "--envs",
-            "toy_envs:AcedNanReward-v0,Pendulum-v1",
-            "--variants",
-            "dm-power-0.25",
-            "--seeds",
-            "1",
-            "--jobs",
-            "1",
-            "--out",
+            *(
+                "sweep --envs toy_envs:AcedNanReward-v0,Pendulum-v1 --variants dm-power-0.25 --seeds 1 --jobs 1 --out"
+            ).split(),
             str(out),
             *TINY,
         ]
@@ -138,31 +119,11 @@ def test_ctrl_c_saves_every_run_and_the_same_command_finishes_the_sweep(tmp_path
     out = tmp_path / "sw"
     cmd = [
         sys.executable,
-        "-m",
-        "aced_cli",
-        "sweep",
-        "--envs",
-        "Pendulum-v1",
-        "--variants",
-        "dm-power-0.25",
-        "--seeds",
-        "2",
-        "--jobs",
-        "1",
-        "--out",
+        *"-m aced_cli sweep --envs Pendulum-v1 --variants dm-power-0.25 --seeds 2 --jobs 1 --out".split(),
         str(out),
-        "--steps",
-        "200000",
-        "--learning-starts",
-        "100",
-        "--eval-every",
-        "0",
-        "--hidden",
-        "16,16",
-        "--batch-size",
-        "32",
-        "--buffer-size",
-        "5000",
+        *(
+            "--steps 200000 --learning-starts 100 --eval-every 0 --hidden 16,16 --batch-size 32 --buffer-size 5000"
+        ).split(),
     ]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     log = out / "logs" / "Pendulum-v1__dm-power-0.25__s0.log"

@@ -129,29 +129,12 @@ def test_cli_train_then_eval_json(tmp_path, capsys):
     out = tmp_path / "cli-run"
     code = main(
         [
-            "train",
-            "--env",
-            "Pendulum-v1",
-            "--steps",
-            "300",
-            "--learning-starts",
-            "150",
-            "--eval-every",
-            "150",
-            "--eval-episodes",
-            "1",
-            "--hidden",
-            "16,16",
-            "--batch-size",
-            "32",
-            "--out",
+            *(
+                "train --env Pendulum-v1 --steps 300 --learning-starts 150 --eval-every "
+                "150 --eval-episodes 1 --hidden 16,16 --batch-size 32 --out"
+            ).split(),
             str(out),
-            "--policy",
-            "sg",
-            "--phi",
-            "log",
-            "--n",
-            "3",
+            *"--policy sg --phi log --n 3".split(),
         ]
     )
     assert code == 0
@@ -201,18 +184,7 @@ def test_bad_input_is_one_sentence_and_exit_2(argv, message, capsys):
 def test_out_holding_a_run_is_refused_unless_force(tmp_path, capsys):
     out = tmp_path / "run"
     args = [
-        "train",
-        "--env",
-        "Pendulum-v1",
-        "--steps",
-        "50",
-        "--learning-starts",
-        "50",
-        "--eval-every",
-        "0",
-        "--hidden",
-        "8",
-        "--out",
+        *"train --env Pendulum-v1 --steps 50 --learning-starts 50 --eval-every 0 --hidden 8 --out".split(),
         str(out),
     ]
     assert main(args) == 0
@@ -236,21 +208,10 @@ def test_usage_errors_exit_2_without_a_traceback(argv, capsys):
 
 def test_progress_rows_carry_the_action_grad_ratio_and_older_files_resume(tmp_path):
     run = tmp_path / "run"
-    tiny = [
-        "--env",
-        "Pendulum-v1",
-        "--learning-starts",
-        "200",
-        "--eval-every",
-        "200",
-        "--eval-episodes",
-        "1",
-        "--hidden",
-        "16,16",
-        "--batch-size",
-        "32",
-        "--quiet",
-    ]
+    tiny = (
+        "--env Pendulum-v1 --learning-starts 200 --eval-every 200 "
+        "--eval-episodes 1 --hidden 16,16 --batch-size 32 --quiet"
+    ).split()
     assert main(["train", *tiny, "--steps", "400", "--out", str(run)]) == 0
     rows = list(csv.DictReader(open(run / "progress.csv")))
     assert rows[0]["action_grad_ratio"] == "" and float(rows[1]["action_grad_ratio"]) > 0  # no update before 200
@@ -313,20 +274,7 @@ def test_aced_train_applies_the_process_settings_and_the_library_leaves_them(tmp
     if before is None:
         pytest.skip("no OpenBLAS found in this process")
     flushes = sys.platform.startswith("linux") and platform.machine().lower() in ("x86_64", "aarch64")
-    args = [
-        "train",
-        "--env",
-        "AcedProbe-v0",
-        "--steps",
-        "30",
-        "--learning-starts",
-        "30",
-        "--eval-every",
-        "0",
-        "--hidden",
-        "8",
-        "--quiet",
-    ]
+    args = "train --env AcedProbe-v0 --steps 30 --learning-starts 30 --eval-every 0 --hidden 8 --quiet".split()
     try:
         set_blas_threads(1)
         ProbeEnv.seen = []

@@ -30,22 +30,10 @@ def hopper(tmp_path_factory):
     assert (
         main(
             [
-                "train",
-                "--env",
-                "Hopper-v4",
-                "--steps",
-                "300",
-                "--learning-starts",
-                "200",
-                "--eval-every",
-                "300",
-                "--eval-episodes",
-                "1",
-                "--hidden",
-                "16,16",
-                "--batch-size",
-                "32",
-                "--out",
+                *(
+                    "train --env Hopper-v4 --steps 300 --learning-starts 200 --eval-every "
+                    "300 --eval-episodes 1 --hidden 16,16 --batch-size 32 --out"
+                ).split(),
                 str(out),
                 "--quiet",
             ]
