@@ -135,10 +135,10 @@ def load_agent_checkpoint(path: str | Path, weights_only: bool = False):
     import numpy as np
 
     from .agent import Agent
-    from .config import ConfigError, TrainConfig, validate
+    from .config import RENAMED, ConfigError, TrainConfig, validate
 
     arrays, meta = load_npz(path)
-    known = {f.name for f in dataclasses.fields(TrainConfig)}
+    known = {f.name for f in dataclasses.fields(TrainConfig)} | set(RENAMED)  # older names are known too
     unknown = sorted(set(meta.get("config", {})) - known)
     if unknown:
         raise CheckpointError(

@@ -329,3 +329,22 @@ def test_an_unwritable_out_is_one_sentence(tmp_path, capsys):
     )
     err = capsys.readouterr().err
     assert "run folder" in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_run_written_before_the_sample_count_was_renamed_evaluates_and_resumes(tmp_path):
+    """Run folders and checkpoints of earlier versions name N "n" (now n_samples): they still load."""
+    from aced_cli.checkpoint import load_npz, save_npz
+
+    run = tmp_path / "old"
+    flags = "--env Pendulum-v1 --learning-starts 100 --eval-every 100 --eval-episodes 1 --hidden 8 --quiet".split()
+    assert main(["train", *flags, "--steps", "200", "--n", "3", "--out", str(run)]) == 0
+    for name in ("checkpoint.npz", "best.npz"):  # rewrite the settings as an earlier version wrote them
+        arrays, meta = load_npz(run / name)
+        meta["config"]["n"] = meta["config"].pop("n_samples")
+        save_npz(run / name, arrays, meta)
+    data = json.loads((run / "config.json").read_text())
+    data["config"]["n"] = data["config"].pop("n_samples")
+    (run / "config.json").write_text(json.dumps(data))
+    assert main(["eval", str(run / "best.npz"), "--episodes", "1"]) == 0
+    assert main(["train", "--resume", str(run), "--steps", "300", "--quiet"]) == 0
+    assert load_npz(run / "checkpoint.npz")[1]["config"]["n_samples"] == 3  # saved again under the new name
