@@ -37,16 +37,28 @@ class Agent:
     # -- the regularizer ------------------------------------------------------
 
     def _target_value(self) -> float | None:
-        """T of the automatic alpha: SAC's -n for the entropy, else F of tanh(target_std Z)."""
+        """T of the automatic alpha: SAC's -n for the entropy, else F of tanh(target_std Z)
+        (with ``target_of="spread"``, the pair term of F for that law)."""
         cfg = self.config
         if cfg.reg == "none" or cfg.fixed_alpha is not None:
             return None
         if cfg.reg == "entropy":
             return -float(self.act_dim)
         phi = self.phi or "power-0.5"  # gmd has no phi: its target ignores it
+        reg = "internal" if cfg.target_of == "spread" else cfg.reg
         if cfg.joint:
-            return ged.joint_target_value(phi, self.act_dim, cfg.target_std, reg=cfg.reg)
-        return ged.target_value(phi, self.act_dim, cfg.target_std, reg=cfg.reg)
+            return ged.joint_target_value(phi, self.act_dim, cfg.target_std, reg=reg)
+        return ged.target_value(phi, self.act_dim, cfg.target_std, reg=reg)
+
+    def held_value(self, actions: np.ndarray, f_s: np.ndarray) -> np.ndarray:
+        """What automatic alpha holds at its target, per state: F^(s), or with ``target_of="spread"``
+        F^'s pair term alone, which measures how spread the samples are wherever they sit (F^ of a
+        concentrated law drops as the law moves towards the bounds: its uniform term grows)."""
+        if self.config.target_of != "spread" or self.config.reg != "ged":
+            return f_s  # for "internal", F^ is the pair term already
+        return ged.internal_energy_value_and_grad(
+            actions, self.phi, per_dim=not self.config.joint, need_grad=False, dtype=self.dtype
+        )[0]
 
     @property
     def alpha(self) -> float:
@@ -127,7 +139,7 @@ class Agent:
         f_s, df_da, df_dlogp = self.regularizer(a_pi, pi_cache, rng=rng)
         q_loss, q = self.critic_step(batch, alpha, rng, next_sample)
         actor_loss, extra = self.actor_step(batch.obs, a_pi, pi_cache, f_s, df_da, df_dlogp, alpha, diagnostics)
-        alpha_loss = self.alpha_step(f_s)
+        alpha_loss = self.alpha_step(self.held_value(a_pi, f_s))
         nn.polyak_update(self.qf_target_params, self.qf_params, self.config.tau)
         return {
             "q_loss": q_loss,
@@ -157,12 +169,13 @@ class Agent:
         self.actor_opt.step(self.actor_params, actor_grads)
         return actor_loss, extra
 
-    def alpha_step(self, f_s: np.ndarray) -> float:
-        """3. One Adam step of log alpha on log_alpha * mean(F^(s) - T), pushing mean F^ towards
-        the target T (nothing to do for a fixed alpha or no regularizer); returns that loss."""
+    def alpha_step(self, held: np.ndarray) -> float:
+        """3. One Adam step of log alpha on log_alpha * mean(held - T), pushing the mean of the held
+        value (``held_value``: F^(s) by default) towards the target T (nothing to do for a fixed
+        alpha or no regularizer); returns that loss."""
         if self.alpha_target is None:
             return 0.0
-        gap = float(np.mean(f_s) - self.alpha_target)
+        gap = float(np.mean(held) - self.alpha_target)
         alpha_loss = float(self.log_alpha["log_alpha"][0]) * gap
         self.alpha_opt.step(self.log_alpha, {"log_alpha": np.array([gap])})
         return alpha_loss

@@ -7,6 +7,7 @@ import math
 from dataclasses import dataclass, field
 
 REGULARIZERS = ("ged", "internal", "gmd", "entropy", "none")
+TARGETS_OF = ("regularizer", "spread")  # what automatic alpha holds at the target law's value
 
 
 class ConfigError(ValueError):
@@ -46,6 +47,11 @@ class TrainConfig:
     )
     alpha: str = _f("auto", "regularization weight: 'auto' (tuned towards the target) or a number >= 0")
     target_std: float = _f(0.09, "automatic alpha: target F is that of tanh(std * Z), Z ~ N(0, I)")
+    target_of: str = _f(
+        "regularizer",
+        "automatic alpha holds at the target law's value: the regularizer F (the paper's), or its "
+        "pair term alone (spread: how far apart the samples are, wherever they sit)",
+    )
     steps: int = _f(200_000, "total environment steps")
     seed: int = _f(0, "seed of the one random generator the run threads through everything")
     learning_starts: int = _f(10_000, "uniform random actions (and no updates) before this step")
@@ -145,6 +151,13 @@ def validate(config: TrainConfig) -> None:
         raise ConfigError(f"--n must be at least 1, got {config.n_samples}")
     if not 0 <= config.n_q <= config.n_samples:
         raise ConfigError(f"--n-q must be between 1 and --n ({config.n_samples}), or 0 for all N; got {config.n_q}")
+    if config.target_of not in TARGETS_OF:
+        raise ConfigError(f"--target-of must be one of {', '.join(TARGETS_OF)}, got '{config.target_of}'")
+    if config.target_of == "spread" and (config.reg not in ("ged", "internal") or config.alpha != "auto"):
+        raise ConfigError(
+            "--target-of spread tunes alpha on the pair term of the GED regularizer: it needs "
+            "--reg ged (or internal) and --alpha auto"
+        )
     if config.alpha != "auto":
         try:
             value = float(config.alpha)

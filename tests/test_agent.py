@@ -555,3 +555,37 @@ def test_param_grad_ratio_splits_the_actor_gradient_into_its_critic_and_regulari
     _, plain = agent.actor_loss_and_grads(obs, a_pi, cache, f, dfa, dfl, ALPHA)
     for k in grads:
         np.testing.assert_array_equal(grads[k], plain[k])
+
+
+def test_target_of_spread_holds_the_pair_term_which_stays_put_where_f_drops_towards_the_bounds():
+    agent = make_agent(0, target_of="spread", n_samples=3)
+    assert agent.alpha_target == ged.target_value("power-0.25", ACT_DIM, 0.09, reg="internal")
+    # the held value is the pair term of F^ on the update's samples; by default F^ itself
+    a = np.random.default_rng(3).uniform(-0.5, 0.5, size=(3, 4, ACT_DIM))
+    f_s = agent.regularizer(a, None)[0]
+    pair = ged.internal_energy_value_and_grad(a, "power-0.25", need_grad=False)[0]
+    np.testing.assert_allclose(agent.held_value(a, f_s), pair, rtol=1e-6)
+    assert make_agent(0, n_samples=3).held_value(a, f_s) is f_s
+    # why: the same narrow law (action std 0.05) at 0 and at 0.8: F^ drops, the pair term stays
+    z = np.random.default_rng(4).standard_normal((64, 500, 1))
+    at = {c: np.clip(c + 0.05 * z, -1, 1) for c in (0.0, 0.8)}
+    f = {c: ged.regularizer_value_and_grad(x, "power-0.25", need_grad=False)[0].mean() for c, x in at.items()}
+    p = {c: ged.internal_energy_value_and_grad(x, "power-0.25", need_grad=False)[0].mean() for c, x in at.items()}
+    assert f[0.8] < f[0.0] - 0.3 and p[0.8] == pytest.approx(p[0.0], rel=0.01)
+    # alpha falls when the samples are more spread than the target law, and rises when less
+    for width, direction in ((0.9, -1), (0.01, 1)):
+        agent = make_agent(0, target_of="spread", n_samples=3, lr=1e-2)
+        wide = np.random.default_rng(5).uniform(-width, width, size=(3, 8, ACT_DIM))
+        before = agent.alpha
+        agent.alpha_step(agent.held_value(wide, agent.regularizer(wide, None)[0]))
+        assert np.sign(agent.alpha - before) == direction
+
+
+@pytest.mark.parametrize("settings", [dict(reg="entropy", policy="sg"), dict(alpha="0.2"), dict(reg="gmd")])
+def test_target_of_spread_is_refused_where_it_means_nothing(settings):
+    from aced_cli.config import ConfigError, validate
+
+    with pytest.raises(ConfigError, match="--target-of spread tunes alpha on the pair term"):
+        validate(TrainConfig(target_of="spread", **settings))
+    with pytest.raises(ConfigError, match="--target-of must be one of regularizer, spread"):
+        validate(TrainConfig(target_of="width"))

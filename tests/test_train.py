@@ -160,6 +160,7 @@ def test_cli_train_then_eval_json(tmp_path, capsys):
         (["train", "--env", "NoSuchEnv-v9"], "NoSuchEnv-v9"),
         (["train", "--env", "CartPole-v1"], "Box"),
         (["train", "--n", "1"], "--n must be at least 2"),
+        (["train", "--target-of", "spread", "--reg", "gmd"], "--target-of spread tunes alpha on the pair term"),
         (["train", "--seed", "-1"], "--seed must be a non-negative integer, got -1"),
         (["train", "--phi", "power-1.5"], "0 < K < 1"),
         (["train", "--phi", "cosine"], "valid forms"),
