@@ -44,8 +44,10 @@ def main() -> int:
             if args.threads:
                 torch.set_num_threads(args.threads)
     except ImportError as exc:
-        print(f"sb3_baseline: {exc.name} is not installed; see the top of this file for the throwaway venv",
-              file=sys.stderr)
+        print(
+            f"sb3_baseline: {exc.name} is not installed; see the top of this file for the throwaway venv",
+            file=sys.stderr,
+        )
         return 2
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -61,13 +63,32 @@ def main() -> int:
                 self.t_learning = time.perf_counter()
             return True
 
-    model = SAC("MlpPolicy", gym.make(args.env), learning_starts=args.warmup, batch_size=256,
-                buffer_size=1_000_000, train_freq=1, gradient_steps=1, seed=0, device="cpu", verbose=0)
+    model = SAC(
+        "MlpPolicy",
+        gym.make(args.env),
+        learning_starts=args.warmup,
+        batch_size=256,
+        buffer_size=1_000_000,
+        train_freq=1,
+        gradient_steps=1,
+        seed=0,
+        device="cpu",
+        verbose=0,
+    )
     clock = Clock()
     model.learn(total_timesteps=args.warmup + args.steps, callback=clock)
     rate = args.steps / (time.perf_counter() - clock.t_learning)
-    print(json.dumps({"library": "sbx" if args.sbx else "stable-baselines3", "env": args.env,
-                      "steps": args.steps, "warmup": args.warmup, "steps_per_s": rate}))
+    print(
+        json.dumps(
+            {
+                "library": "sbx" if args.sbx else "stable-baselines3",
+                "env": args.env,
+                "steps": args.steps,
+                "warmup": args.warmup,
+                "steps_per_s": rate,
+            }
+        )
+    )
     return 0
 
 
