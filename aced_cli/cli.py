@@ -357,7 +357,9 @@ def sweep(
         help="preset or group names, comma-separated (see --list), or "
         "one inline variant NAME='--flag value ...'; repeat the option for several",
     ),
-    seeds: str = typer.Option("3", help="a count (3: seeds 0, 1, 2) or a comma list of seeds (0,4,7)"),
+    seeds: str = typer.Option(
+        "3", help="a count (3: seeds 0, 1, 2) or a comma list of seeds (0,4,7; one seed alone: 4,)"
+    ),
     out: Optional[Path] = typer.Option(
         None, help="sweep folder (default sweeps/<variants>_<envs>); running the same command again resumes it"
     ),

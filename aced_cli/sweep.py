@@ -60,7 +60,7 @@ class RunSpec:
 
 
 def parse_seeds(text: str) -> list[int]:
-    """``3`` is seeds 0, 1, 2; ``0,4,7`` is those seeds."""
+    """``3`` is seeds 0, 1, 2; ``0,4,7`` is those seeds; ``4,`` is seed 4 alone."""
     try:
         items = [int(t) for t in text.split(",") if t.strip()]
     except ValueError:

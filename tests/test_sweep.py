@@ -217,6 +217,7 @@ def test_variants_presets_groups_and_inline():
 def test_seeds_and_the_order_of_the_grid(tmp_path):
     assert sw.parse_seeds("3") == [0, 1, 2]
     assert sw.parse_seeds("0,4,7") == [0, 4, 7]
+    assert sw.parse_seeds("4,") == [4]  # one seed alone
     specs = sw.plan(tmp_path, ["Hopper-v4", "Pendulum-v1"], parse_variants(["dm-power-0.25,sac"]), [0, 1], {})
     # seed-major: a sweep stopped early has every env and variant of its first seeds
     assert [s.name for s in specs[:4]] == [
