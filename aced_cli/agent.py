@@ -139,6 +139,8 @@ class Agent:
         f_s, df_da, df_dlogp = self.regularizer(a_pi, pi_cache, rng=rng)
         q_loss, q = self.critic_step(batch, alpha, rng, next_sample)
         actor_loss, extra = self.actor_step(batch.obs, a_pi, pi_cache, f_s, df_da, df_dlogp, alpha, diagnostics)
+        if diagnostics:
+            extra["action_std"] = self.action_std(batch.obs)
         alpha_loss = self.alpha_step(self.held_value(a_pi, f_s))
         nn.polyak_update(self.qf_target_params, self.qf_params, self.config.tau)
         return {
@@ -252,6 +254,13 @@ class Agent:
         return self.actor.backward(self.actor_params, pi_cache, d_actions, d_logp)
 
     # -- acting ---------------------------------------------------------------
+
+    def action_std(self, obs: np.ndarray, samples: int = 16) -> float:
+        """How spread the policy is: over states (B, m) and action dimensions, the median std of
+        ``samples`` actions per state. A diagnostic: its draws come from a Generator of its own,
+        so the run's stream is left as it was."""
+        a = self.actor.sample(self.actor_params, obs, samples, np.random.default_rng(0))[0]
+        return float(np.median(a.std(axis=0, ddof=1)))
 
     def act(self, obs: np.ndarray, rng: np.random.Generator | None = None, deterministic: bool = False) -> np.ndarray:
         """Actions in [-1, 1] for observations (B, m) (or one (m,)); sampled unless deterministic."""

@@ -475,7 +475,7 @@ def plot(
     metric: str = typer.Option(
         "eval",
         help="eval (evaluation return), train (training episode return), "
-        "alpha, regularizer, grad-ratio or param-grad-ratio",
+        "alpha, regularizer, grad-ratio, param-grad-ratio or action-std",
     ),
     x: str = typer.Option("steps", "--x", help="x axis: steps (environment steps) or time (wall time)"),
     ci: bool = typer.Option(

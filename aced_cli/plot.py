@@ -22,6 +22,7 @@ METRICS = {
     "regularizer": ("regularizer", "regularizer F (SAC: entropy)"),
     "grad-ratio": ("action_grad_ratio", "median |alpha dF/da| / |dQ/da|"),
     "param-grad-ratio": ("param_grad_ratio", "|regularizer part| / |critic part| of the actor's gradient"),
+    "action-std": ("action_std", "median std of the policy's actions per state and dimension"),
 }
 XAXES = {"steps": ("step", "environment steps"), "time": ("time", "wall time (h)")}
 

@@ -26,6 +26,7 @@ PROGRESS_FIELDS = (
     "steps_per_s",
     "action_grad_ratio",
     "param_grad_ratio",
+    "action_std",
 )
 
 

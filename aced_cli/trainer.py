@@ -312,6 +312,7 @@ class Trainer:
             "steps_per_s": round(rate, 1),
             "action_grad_ratio": m.get("action_grad_ratio"),
             "param_grad_ratio": m.get("param_grad_ratio"),
+            "action_std": m.get("action_std"),
         }
         self.evaluations.append(row)
         if self.best_eval is None or self.last_eval > self.best_eval:

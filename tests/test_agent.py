@@ -589,3 +589,20 @@ def test_target_of_spread_is_refused_where_it_means_nothing(settings):
         validate(TrainConfig(target_of="spread", **settings))
     with pytest.raises(ConfigError, match="--target-of must be one of regularizer, spread"):
         validate(TrainConfig(target_of="width"))
+
+
+def test_action_std_is_the_spread_of_the_policy_and_leaves_the_runs_stream_alone():
+    agent = make_agent(0, policy="sg", reg="entropy", n_samples=1)
+    obs = np.random.default_rng(2).normal(size=(40, OBS_DIM))
+    a = agent.actor.sample(agent.actor_params, obs, 16, np.random.default_rng(0))[0]
+    assert agent.action_std(obs) == pytest.approx(float(np.median(a.std(axis=0, ddof=1))))
+    # a squashed Gaussian at 0 with log_std -> std s has action std about s for small s
+    agent.actor_params[f"W{nn.num_layers(agent.actor_params) - 1}"][:] = 0.0
+    agent.actor_params[f"b{nn.num_layers(agent.actor_params) - 1}"][:] = [0.0] * ACT_DIM + [np.log(0.05)] * ACT_DIM
+    assert agent.action_std(obs, samples=400) == pytest.approx(0.05, rel=0.1)
+    # an update with diagnostics reports it, and draws from the run's Generator as one without
+    batch = make_batch(1, batch=6)
+    r1, r2 = np.random.default_rng(9), np.random.default_rng(9)
+    assert make_agent(0).update(batch, r1, diagnostics=True)["action_std"] > 0
+    make_agent(0).update(batch, r2)
+    assert r1.bit_generator.state == r2.bit_generator.state

@@ -217,6 +217,7 @@ def test_progress_rows_carry_the_action_grad_ratio_and_older_files_resume(tmp_pa
     rows = list(csv.DictReader(open(run / "progress.csv")))
     assert rows[0]["action_grad_ratio"] == "" and float(rows[1]["action_grad_ratio"]) > 0  # no update before 200
     assert rows[0]["param_grad_ratio"] == "" and float(rows[1]["param_grad_ratio"]) > 0
+    assert rows[0]["action_std"] == "" and 0 < float(rows[1]["action_std"]) < 1
     # a progress.csv written before the columns existed: the resumed run keeps its rows and adds them
     old_fields = [f for f in PROGRESS_FIELDS if not f.endswith("grad_ratio")]
     with open(run / "progress.csv", "w", newline="") as f:
