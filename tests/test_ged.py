@@ -650,3 +650,21 @@ def test_float32_computation_agrees_with_float64(name):
     np.testing.assert_allclose(vi32, ged.internal_energy_value_and_grad(a, name)[0], rtol=2e-5)
     vg32, gg32 = ged.gmd_value_and_grad(a, dtype=np.float32)
     np.testing.assert_allclose(vg32, ged.gmd_value_and_grad(a)[0], rtol=2e-5)
+
+
+def test_the_policy_spread_example_finds_the_std_at_which_f_reaches_the_target():
+    """examples/policy_spread.py: at the centre, the target law itself (tanh(0.09 Z): std 0.0898);
+    towards the bounds a narrow law's F falls, so reaching T takes a wider one."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "policy_spread.py"
+    spec = importlib.util.spec_from_file_location("policy_spread", path)
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    target = ged.target_value("power-0.25", 1, 0.09)
+    rng = np.random.default_rng(0)
+    at_centre = example.std_reaching(target, "power-0.25", 0.0, rng)
+    assert at_centre == pytest.approx(np.tanh(0.09 * rng.standard_normal(200_000)).std(), rel=0.05)
+    widths = [example.std_reaching(target, "power-0.25", c, rng) for c in (0.3, 0.6, 0.9)]
+    assert at_centre < widths[0] < widths[1] < widths[2] and widths[2] > 5 * at_centre
