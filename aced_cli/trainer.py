@@ -231,8 +231,8 @@ class Trainer:
             Reporter(self.console, cfg.steps, self.quiet) as reporter,
             self._naming_the_last_good_checkpoint(),
             _Signals() as signals,
-            flush_denormals(),
-        ):  # a numerical setting, not only a speed one: the loop always runs with it
+            flush_denormals(),  # it decides the numbers, not only the speed: the loop always runs with it
+        ):
             while self.step < cfg.steps:
                 self.step += 1
                 self._collect()
