@@ -130,16 +130,13 @@ def checkpoint_meta(config, spaces: dict, step: int, **extra) -> dict:
 
 def load_agent_checkpoint(path: str | Path, weights_only: bool = False):
     """(agent, meta) rebuilt from a checkpoint, every array shape checked against its config."""
-    import dataclasses
-
     import numpy as np
 
     from .agent import Agent
-    from .config import RENAMED, ConfigError, TrainConfig, validate
+    from .config import ConfigError, TrainConfig, validate
 
     arrays, meta = load_npz(path)
-    known = {f.name for f in dataclasses.fields(TrainConfig)} | set(RENAMED)  # older names are known too
-    unknown = sorted(set(meta.get("config", {})) - known)
+    unknown = TrainConfig.unknown_settings(meta.get("config", {}))
     if unknown:
         raise CheckpointError(
             f"{path} has settings this version of aced does not know ({', '.join(unknown)}); "

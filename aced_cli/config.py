@@ -89,6 +89,12 @@ class TrainConfig:
         return d
 
     @classmethod
+    def unknown_settings(cls, d: dict) -> list[str]:
+        """The keys of a config.json's or a checkpoint's settings that ``from_dict`` cannot read."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        return sorted(k for k in d if RENAMED.get(k, k) not in known)
+
+    @classmethod
     def from_dict(cls, d: dict) -> TrainConfig:
         """The settings of a config.json or a checkpoint, older ones (``RENAMED``) included."""
         known = {f.name for f in dataclasses.fields(cls)}

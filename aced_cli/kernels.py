@@ -24,6 +24,8 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from .ged import EPS, PowerPhi
+
 ENV_SWITCH = "ACED_NUMBA"  # "0" turns the kernels off
 
 _loaded: SimpleNamespace | None = None
@@ -168,8 +170,6 @@ _EMPTY = np.empty((0, 0), dtype=np.float32)
 
 
 def pair_term(a, phi, per_dim=True, need_grad=True):
-    from .ged import EPS, PowerPhi
-
     sqrt_power = isinstance(phi, PowerPhi) and phi.k in (0.5, 0.25)  # phi by square roots only
     k = for_arrays(a) if per_dim and sqrt_power else None
     if k is None:
