@@ -197,3 +197,5 @@ def validate(config: TrainConfig) -> None:
         raise ConfigError(f"--gamma must be in [0, 1), got {config.gamma}")
     if not 0 < config.tau <= 1:
         raise ConfigError(f"--tau must be in (0, 1], got {config.tau}")
+    if config.threads < 0:
+        raise ConfigError(f"--threads must be >= 0 (0: the library's default), got {config.threads}")

@@ -173,6 +173,9 @@ def test_cli_train_then_eval_json(tmp_path, capsys):
         (["eval", "does-not-exist.npz"], "no such file"),
         (["bandit", "--seed", "-1"], "--seed must be a non-negative integer, got -1"),
         (["eval", "x.npz", "--seed", "-1"], "--seed must be a non-negative integer, got -1"),
+        (["train", "--threads", "-1"], "--threads must be >= 0 (0: the library's default), got -1"),
+        (["train", "--resume", "x", "--threads", "-2"], "--threads must be >= 0"),
+        (["bench", "--threads", "-1"], "--threads must be >= 0"),
     ],
 )
 def test_bad_input_is_one_sentence_and_exit_2(argv, message, capsys):
