@@ -67,6 +67,7 @@ PAPER_TABLE3 = {
         "average": 110.2,
     },
 }
+PAPER_HORIZON = 200_000  # the steps within which Table 3 takes the best return
 PAPER_SOURCE = "Zhou et al., NeurIPS 2020, Table 3: best return within 200k steps, ACED / SAC, 6 seeds, MuJoCo -v2 envs"
 
 METRICS = {
@@ -306,7 +307,8 @@ def table3_rows(report: Report) -> list[list[str]]:
 
 
 def table3_header(report: Report) -> list[str]:
-    return ["variant"] + [f"{e}: ours / paper" for e in report.envs] + ["average: ours / paper"]
+    paper = "paper" if report.horizon == PAPER_HORIZON else f"paper at {PAPER_HORIZON // 1000}k"
+    return ["variant"] + [f"{e}: ours / {paper}" for e in report.envs] + [f"average: ours / {paper}"]
 
 
 def notes(report: Report) -> list[str]:
@@ -317,6 +319,11 @@ def notes(report: Report) -> list[str]:
         f"{report.baseline}'s mean, [95% bootstrap interval over seeds] (none below 2 seeds each).",
         f"paper: {PAPER_SOURCE}.",
     ]
+    if report.horizon != PAPER_HORIZON:
+        out.append(
+            f"the paper's ratios are at {PAPER_HORIZON:,} steps, ours at {report.horizon:,}: "
+            "a yardstick, not the same measurement."
+        )
     if report.shared:
         from .config import flag_of
         from .variants import format_value
@@ -408,6 +415,7 @@ def to_json(report: Report) -> dict:
         "metric_means": METRICS[report.metric],
         "baseline": report.baseline,
         "paper_source": PAPER_SOURCE,
+        "paper_horizon": PAPER_HORIZON,
         "groups": [
             {
                 "env": g.env,

@@ -131,6 +131,9 @@ def test_markdown_csv_and_json_carry_the_same_figures(table, capsys, monkeypatch
     md = capsys.readouterr().out
     assert "| dm-power-0.25 | 62%†* / 116.7% | 100% [" in md  # the short, unfinished cells mark their ratio
     assert "| 81% / 110.6% |" in md  # the average of 62.5% and 100%
+    # the paper's figures are at 200k steps: a shorter horizon says so in the header and the notes
+    assert "Hopper-v4: ours / paper at 200k" in md
+    assert "the paper's ratios are at 200,000 steps, ours at 300" in md
 
     monkeypatch.setenv("COLUMNS", "300")  # a wide terminal: no wrapped cells
     assert main(["report", str(table), "--horizon", "300", "--metric", "final", "--runs"]) == 0
