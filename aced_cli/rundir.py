@@ -79,6 +79,22 @@ def write_config(run_dir: Path, config: TrainConfig, spaces: dict, alpha_target:
     )
 
 
+def update_config(run_dir: Path, config: TrainConfig, spaces: dict, alpha_target: float | None) -> None:
+    """On a resume, config.json's settings become the resumed run's (``--steps`` moves the total,
+    ``--threads``); the spaces, the target and the versions it started with stay as they were.
+    A config.json that is gone or unreadable is written anew."""
+    path = run_dir / "config.json"
+    try:
+        data = json.loads(path.read_text())
+        data["config"]
+    except (OSError, ValueError, KeyError, TypeError):
+        write_config(run_dir, config, spaces, alpha_target)
+        return
+    if data["config"] != config.to_dict():
+        data["config"] = config.to_dict()
+        path.write_text(json.dumps(data, indent=2))
+
+
 # ---------------------------------------------------------------------------
 # progress.csv: one row per evaluation
 

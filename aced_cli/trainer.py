@@ -28,6 +28,7 @@ from .rundir import (
     prepare_run_dir,
     read_progress,
     run_folder_lock,
+    update_config,
     write_config,
 )
 from .runtime import flush_denormals
@@ -221,7 +222,9 @@ class Trainer:
         resumed = self.step > 0
         if not self.quiet:
             self.console.print(settings_table(cfg, self._run_facts(resumed)))
-        if not resumed:
+        if resumed:
+            update_config(self.run_dir, cfg, self.spaces, self.agent.alpha_target)  # --steps may move the total
+        else:
             self.write_config()
         self.clock = _Clock(self.step)
         # progress.csv: the header and the rows the checkpoint knows of (on a resume, an eval logged

@@ -43,8 +43,15 @@ def test_half_run_resumed_equals_full_run_bit_for_bit(policy, tmp_path):
     full = aced_cli.train(steps=1200, out=tmp_path / "full", **common)
     half = aced_cli.train(steps=600, out=tmp_path / "half", **common)
     assert half.steps == 600 and (tmp_path / "half" / "buffer.npz").exists()
+    written = json.loads((tmp_path / "half" / "config.json").read_text())
+    written["versions"]["numpy"] = "as it started"  # a resume keeps the versions a run started with
+    (tmp_path / "half" / "config.json").write_text(json.dumps(written))
     resumed = resume(tmp_path / "half", steps=1200, quiet=True)
     assert resumed.steps == 1200 and resumed.episodes == full.episodes == 6
+    # config.json now says what the run is: 1200 steps, as the full run's does
+    after = json.loads((tmp_path / "half" / "config.json").read_text())
+    assert after["config"] == json.loads((tmp_path / "full" / "config.json").read_text())["config"]
+    assert after["versions"]["numpy"] == "as it started"
     assert_bit_identical(arrays_of(tmp_path / "full"), arrays_of(tmp_path / "half"))
     # the replay buffers and the evaluations agree too
     assert_bit_identical(
