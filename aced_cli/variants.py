@@ -41,6 +41,11 @@ PRESETS = {
             {"reg": "entropy", "policy": "sg", "n_samples": 1},
             "SAC: entropy, squashed Gaussian, one sample per state",
         ),
+        Variant(
+            "dm-spread",
+            {"target_of": "spread"},
+            "the defaults, alpha holding the samples' spread instead of F (not the paper's; docs/reproduction.md)",
+        ),
         Variant("nf", {"policy": "nf"}, "ACED-NF: normalizing flow, power-0.25 (Table 4)"),
         Variant(
             "sac-nf", {"reg": "entropy", "policy": "nf", "n_samples": 1}, "SAC-NF: entropy, normalizing flow (Table 4)"
@@ -145,9 +150,13 @@ def parse_variants(texts: list[str]) -> list[Variant]:
             name = name.strip()
             if not _NAME.match(name):
                 raise VariantError(f"variant name '{name}' must be letters, digits and . _ + - (it names a folder)")
+            settings = parse_train_flags(flags, where=f"variant '{name}'")
+            if name in PRESETS and settings == PRESETS[name].overrides:
+                add(PRESETS[name])  # the preset written out, as a sweep's command from before it was one
+                continue
             if name in PRESETS or name in GROUPS:
                 raise VariantError(f"'{name}' is a preset; give your inline variant another name")
-            add(Variant(name, parse_train_flags(flags, where=f"variant '{name}'"), "inline"))
+            add(Variant(name, settings, "inline"))
             continue
         for item in (t.strip() for t in text.split(",")):
             if not item:

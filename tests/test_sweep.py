@@ -209,6 +209,9 @@ def test_variants_presets_groups_and_inline():
         parse_variants(["a=--n 4", "a=--n 8"])
     with pytest.raises(VariantError, match="is a preset"):
         parse_variants(["sac=--n 4"])
+    # a preset written out inline with its own settings is the preset (sweeps run before it was one)
+    assert parse_variants(["dm-spread=--target-of spread"]) == [PRESETS["dm-spread"]]
+    assert PRESETS["dm-spread"].config().target_of == "spread"
     with pytest.raises(VariantError, match="names a folder"):
         parse_variants(["a/b=--n 4"])
     assert parse_train_flags(["--alpha", "AUTO", "--lr=1e-3"]) == {"alpha": "auto", "lr": 1e-3}
