@@ -86,11 +86,11 @@ def update_config(run_dir: Path, config: TrainConfig, spaces: dict, alpha_target
     path = run_dir / "config.json"
     try:
         data = json.loads(path.read_text())
-        data["config"]
+        settings = data["config"]
     except (OSError, ValueError, KeyError, TypeError):
         write_config(run_dir, config, spaces, alpha_target)
         return
-    if data["config"] != config.to_dict():
+    if settings != config.to_dict():
         data["config"] = config.to_dict()
         path.write_text(json.dumps(data, indent=2))
 
