@@ -83,6 +83,18 @@ def test_resume_mid_episode_starts_a_fresh_episode(tmp_path):
     np.testing.assert_array_equal(buf.obs[251], buf.next_obs[250])
 
 
+def test_resume_writes_a_lost_or_broken_config_json_anew(tmp_path):
+    run = tmp_path / "run"
+    aced_cli.train(env="Pendulum-v1", steps=100, learning_starts=50, eval_every=0, quiet=True, out=run, **TINY)
+    (run / "config.json").unlink()
+    resume(run, steps=150, quiet=True)
+    assert json.loads((run / "config.json").read_text())["config"]["steps"] == 150
+    (run / "config.json").write_text("{not json")
+    resume(run, steps=200, quiet=True)
+    written = json.loads((run / "config.json").read_text())
+    assert written["config"]["steps"] == 200 and written["spaces"]["act_dim"] == 1
+
+
 def test_resume_refuses_what_it_cannot_continue(tmp_path, capsys):
     aced_cli.train(
         env="Pendulum-v1", steps=100, learning_starts=50, eval_every=0, quiet=True, out=tmp_path / "run", **TINY
