@@ -176,3 +176,17 @@ def test_the_committed_table3_runs_read_as_they_were_written(tmp_path):
     report = rp.build(runs, horizon=200_000)
     assert {g.label for g in report.groups} == {"dm-power-0.25", "sac"}
     assert all(r.config.n_samples == 1 for r in runs if r.config.reg == "entropy")
+
+
+def test_the_committed_spread_runs_are_the_preset_finished_at_200k():
+    """results/spread: 100k runs resumed to 200k. Their config.json says 200k, so no cell is
+    marked short or unfinished, and the docs' ratios regenerate from them."""
+    results = Path(__file__).resolve().parents[1] / "results"
+    if not (results / "spread").is_dir() or not (results / "table3").is_dir():
+        pytest.skip("no results/spread or results/table3 in this checkout")
+    report = rp.build(find_runs([results / "spread", results / "table3"]), horizon=200_000)
+    spread = [g for g in report.groups if g.label == "dm-spread"]
+    assert sorted(g.env for g in spread) == ["HalfCheetah-v4", "Hopper-v4"]
+    assert all(len(g.scores) == 3 and g.marks == "" for g in report.groups)
+    assert round(report.ratios[("dm-spread", "Hopper-v4")][0]) == 104  # docs/reproduction.md
+    assert round(report.ratios[("dm-power-0.25", "Hopper-v4")][0]) == 60
