@@ -179,12 +179,14 @@ def test_the_committed_table3_runs_read_as_they_were_written(tmp_path):
 
 
 def test_the_committed_spread_runs_are_the_preset_finished_at_200k():
-    """results/spread: 100k runs resumed to 200k. Their config.json says 200k, so no cell is
-    marked short or unfinished, and the docs' ratios regenerate from them."""
+    """results/spread: 100k runs resumed to 200k, whose config.json says so (what a resume now
+    writes); no cell is short or unfinished, and the docs' ratios regenerate from them."""
     results = Path(__file__).resolve().parents[1] / "results"
     if not (results / "spread").is_dir() or not (results / "table3").is_dir():
         pytest.skip("no results/spread or results/table3 in this checkout")
-    report = rp.build(find_runs([results / "spread", results / "table3"]), horizon=200_000)
+    runs = find_runs([results / "spread", results / "table3"])
+    assert {r.config.steps for r in runs} == {200_000}
+    report = rp.build(runs, horizon=200_000)
     spread = [g for g in report.groups if g.label == "dm-spread"]
     assert sorted(g.env for g in spread) == ["HalfCheetah-v4", "Hopper-v4"]
     assert all(len(g.scores) == 3 and g.marks == "" for g in report.groups)
