@@ -93,7 +93,6 @@ def train(
     from .trainer import resume_threads
     from .trainer import train as run_training
 
-    _check_threads(threads)
     if resume is not None:
         allowed = {"resume", "steps", "threads", "quiet"}
         # (compared by name: Typer ships its own copy of Click's ParameterSource)
@@ -591,7 +590,6 @@ def bench(
 
     if steps < 1 or updates < 1:
         raise UserError("--steps and --updates must be at least 1")
-    _check_threads(threads)
     err = Console(stderr=True)
     results = benchmark.run(
         env,
@@ -605,12 +603,6 @@ def bench(
         print(json.dumps(results, indent=2))
     else:
         Console().print(benchmark.table(results))
-
-
-def _check_threads(threads: int) -> None:
-    """Refuse a negative --threads before it reaches the BLAS library."""
-    if threads < 0:
-        raise UserError(f"--threads must be >= 0 (0: the library's default), got {threads}")
 
 
 def main(argv: list[str] | None = None) -> int:

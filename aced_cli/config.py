@@ -123,6 +123,12 @@ def help_of(name: str) -> str:
 DEFAULTS = TrainConfig()
 
 
+def check_threads(threads: int) -> None:
+    """Refuse a negative BLAS thread count (0 leaves the library's default)."""
+    if threads < 0:
+        raise ConfigError(f"--threads must be >= 0 (0: the library's default), got {threads}")
+
+
 def validate(config: TrainConfig) -> None:
     """Refuse settings that cannot make a run, with one sentence each."""
     from . import ged
@@ -197,5 +203,4 @@ def validate(config: TrainConfig) -> None:
         raise ConfigError(f"--gamma must be in [0, 1), got {config.gamma}")
     if not 0 < config.tau <= 1:
         raise ConfigError(f"--tau must be in (0, 1], got {config.tau}")
-    if config.threads < 0:
-        raise ConfigError(f"--threads must be >= 0 (0: the library's default), got {config.threads}")
+    check_threads(config.threads)

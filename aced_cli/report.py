@@ -68,7 +68,10 @@ PAPER_TABLE3 = {
     },
 }
 PAPER_HORIZON = 200_000  # the steps within which Table 3 takes the best return
-PAPER_SOURCE = "Zhou et al., NeurIPS 2020, Table 3: best return within 200k steps, ACED / SAC, 6 seeds, MuJoCo -v2 envs"
+PAPER_SOURCE = (
+    f"Zhou et al., NeurIPS 2020, Table 3: best return within {PAPER_HORIZON // 1000}k steps, ACED / SAC, "
+    "6 seeds, MuJoCo -v2 envs"
+)
 
 METRICS = {
     "best": "best evaluation return within the horizon (the paper's metric)",
@@ -210,7 +213,7 @@ def group_runs(runs: list[Run], known: list[Variant] | None = None) -> tuple[dic
 
 def build(
     runs: list[Run],
-    horizon: int = 200_000,
+    horizon: int = PAPER_HORIZON,
     metric: str = "best",
     baseline: str = "sac",
     known: list[Variant] | None = None,

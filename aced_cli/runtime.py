@@ -16,6 +16,8 @@ import platform
 import re
 import sys
 
+from .config import check_threads
+
 _SETTERS = (
     "scipy_openblas_set_num_threads64_",
     "scipy_openblas_set_num_threads",
@@ -139,7 +141,9 @@ def process_settings(threads: int = 0):
     (``keep_freed_memory``) stay set for the rest of the process; subnormal floats are flushed to
     zero in the calling thread within the block only (``flush_denormals``: the bench's updates run
     outside a training loop), so a caller such as a test session gets its own mode back.
+    The thread count is checked here, where every command's count reaches the BLAS library.
     """
+    check_threads(threads)
     if threads:
         set_blas_threads(threads)
     keep_freed_memory()
