@@ -173,9 +173,11 @@ def test_a_bandit_plot_that_cannot_be_written_is_refused(target, message, tmp_pa
 
 def test_a_bandit_plot_named_without_a_suffix_is_a_png_and_says_so(tmp_path, capsys):
     pytest.importorskip("matplotlib")
-    code, out, _ = run(capsys, "bandit", "--plot", tmp_path / "fig", *BANDIT_FAST)
-    assert code == 0 and f"plot: {tmp_path / 'fig.png'}" in out
-    assert (tmp_path / "fig.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    folder = tmp_path / ("a-long-folder-name-" * 6)  # a path longer than a line: said whole, not cut in two
+    folder.mkdir()
+    code, out, _ = run(capsys, "bandit", "--plot", folder / "fig", *BANDIT_FAST)
+    assert code == 0 and f"plot: {folder / 'fig.png'}" in out
+    assert (folder / "fig.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 # ---------------------------------------------------------------------------

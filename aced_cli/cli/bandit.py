@@ -41,10 +41,9 @@ def bandit(
     ),
 ):
     """The continuous-armed bandit of Figure 1: the exact regularized optimum and a learned policy."""
-    from rich.console import Console
-
     from .. import bandit as bd
     from ..files import IMAGE_SUFFIXES, check_output_file
+    from ..training.display import console
 
     if seed < 0:
         raise UserError(f"--seed must be a non-negative integer, got {seed}")
@@ -74,7 +73,7 @@ def bandit(
     if as_json:
         print(json.dumps(bd.to_json(config, panels)))
         return
-    console = Console(highlight=False)
-    bd.print_panels(config, panels, console)
+    out = console(highlight=False)  # in a pipe as wide as a line needs: no path is cut in two
+    bd.print_panels(config, panels, out)
     if plot is not None:
-        console.print(f"plot: {plot}", markup=False)
+        out.print(f"plot: {plot}", markup=False, soft_wrap=True)
