@@ -137,7 +137,8 @@ def test_a_resumed_run_never_shows_step_0(tmp_path):
 # Tables in a pipe
 
 
-def test_tables_written_to_a_pipe_are_not_cut(tmp_path, capsys):
+def test_tables_written_to_a_pipe_are_not_cut(tmp_path, capsys, monkeypatch):
+    monkeypatch.delenv("COLUMNS", raising=False)  # a pipe that says no width (pytest-xdist's workers say 80)
     run_dir = tmp_path / "a-run-folder-whose-name-alone-is-wider-than-the-eighty-columns-of-a-console"
     args = ["train", "--env", "Pendulum-v1", "--steps", "300", "--learning-starts", "200", "--eval-every", "300"]
     args += ["--hidden", "16,16", "--batch-size", "32", "--eval-episodes", "1", "--out", str(run_dir)]

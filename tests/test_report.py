@@ -178,7 +178,8 @@ def test_the_committed_table3_runs_read_as_they_were_written(tmp_path):
     runs = find_runs([results])
     assert runs and {r.config.n_samples for r in runs} == {1, 2}
     report = rp.build(runs, horizon=200_000)
-    assert {g.label for g in report.groups} == {"dm-power-0.25", "sac"}
+    # Table 3's two variants, and the Figure 2 baselines as their runs land (issue 23)
+    assert {"dm-power-0.25", "sac"} <= {g.label for g in report.groups} <= {"dm-power-0.25", "sac", "td3", "ddpg"}
     assert all(r.config.n_samples == 1 for r in runs if r.config.reg == "entropy")
 
 
@@ -193,8 +194,9 @@ def test_the_committed_spread_runs_are_the_preset_finished_at_200k():
     report = rp.build(runs, horizon=200_000)
     spread = [g for g in report.groups if g.label == "dm-spread"]
     assert sorted(g.env for g in spread) == ["HalfCheetah-v4", "Hopper-v4"]
-    # the tasks of the spread runs (results/table3 grows by more tasks as issue 20's runs land)
-    assert all(len(g.scores) == 3 and g.marks == "" for g in report.groups if g.env in ("HalfCheetah-v4", "Hopper-v4"))
+    # the cells beside the spread runs (results/table3 grows by more tasks and variants as runs land)
+    beside = [g for g in report.groups if g.env in ("HalfCheetah-v4", "Hopper-v4") and g.label in ("dm-power-0.25", "sac")]
+    assert len(beside) == 4 and all(len(g.scores) == 3 and g.marks == "" for g in beside + spread)
     assert round(report.ratios[("dm-spread", "Hopper-v4")][0]) == 104  # docs/reproduction.md
     assert round(report.ratios[("dm-power-0.25", "Hopper-v4")][0]) == 60
 
