@@ -27,6 +27,13 @@ settings.register_profile("explore", max_examples=300, deadline=None, suppress_h
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 
+def pytest_collection_modifyitems(items):
+    """The tests marked ``long`` (each a learning run of tens of seconds) first, the others in their
+    order: the suite runs on two pytest-xdist workers (pyproject's addopts), which then share the long
+    ones from the start and finish together, instead of one worker taking the last long test alone."""
+    items.sort(key=lambda item: item.get_closest_marker("long") is None)  # a stable sort
+
+
 # What is exact and what is not. The same calls on the same machine (same shapes, same BLAS kernel,
 # same numba or NumPy pass) give the same bits: determinism, resume and numba against NumPy are
 # tested with exact equality. A one-row call against the same row inside a batch, or one BLAS kernel

@@ -652,6 +652,7 @@ def test_float32_computation_agrees_with_float64(name):
     np.testing.assert_allclose(vg32, ged.gmd_value_and_grad(a)[0], rtol=2e-5)
 
 
+@pytest.mark.long
 def test_the_policy_spread_example_finds_the_std_at_which_f_reaches_the_target():
     """examples/policy_spread.py: at the centre, the target law itself (tanh(0.09 Z): std 0.0898);
     towards the bounds a narrow law's F falls, so reaching T takes a wider one."""

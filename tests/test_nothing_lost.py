@@ -88,6 +88,7 @@ def _killed_at(out, k: int, after: bool) -> int:
     return os.waitstatus_to_exitcode(status)
 
 
+@pytest.mark.long
 def test_a_kill_at_any_point_of_a_save_leaves_a_run_that_resumes_to_the_same_result(reference, tmp_path, monkeypatch):
     names = _replaces_of_a_run(tmp_path, monkeypatch)
     # the second evaluation's writes: best.npz (on a new best), then the save: buffer, checkpoint, rename

@@ -195,7 +195,8 @@ def test_the_committed_spread_runs_are_the_preset_finished_at_200k():
     spread = [g for g in report.groups if g.label == "dm-spread"]
     assert sorted(g.env for g in spread) == ["HalfCheetah-v4", "Hopper-v4"]
     # the cells beside the spread runs (results/table3 grows by more tasks and variants as runs land)
-    beside = [g for g in report.groups if g.env in ("HalfCheetah-v4", "Hopper-v4") and g.label in ("dm-power-0.25", "sac")]
+    tasks, variants = ("HalfCheetah-v4", "Hopper-v4"), ("dm-power-0.25", "sac")
+    beside = [g for g in report.groups if g.env in tasks and g.label in variants]
     assert len(beside) == 4 and all(len(g.scores) == 3 and g.marks == "" for g in beside + spread)
     assert round(report.ratios[("dm-spread", "Hopper-v4")][0]) == 104  # docs/reproduction.md
     assert round(report.ratios[("dm-power-0.25", "Hopper-v4")][0]) == 60

@@ -36,6 +36,7 @@ def _sweep(out, *args):
     return main(["sweep", "--envs", "Pendulum-v1", "--out", str(out), "--quiet", *args, *TINY])
 
 
+@pytest.mark.long
 def test_a_sweep_runs_the_grid_then_skips_it_then_resumes_it_longer(tmp_path, capsys):
     out = tmp_path / "sw"
     assert _sweep(out, "--variants", "dm-power-0.25,sac", "--seeds", "2", "--jobs", "2") == 0
@@ -116,6 +117,7 @@ def _wait_for(predicate, timeout=90.0):
     return False
 
 
+@pytest.mark.long
 def test_ctrl_c_saves_every_run_and_the_same_command_finishes_the_sweep(tmp_path):
     out = tmp_path / "sw"
     cmd = [
@@ -146,6 +148,7 @@ def test_ctrl_c_saves_every_run_and_the_same_command_finishes_the_sweep(tmp_path
     assert read_run(out / "Pendulum-v1" / "dm-power-0.25" / "s1").finished
 
 
+@pytest.mark.long
 def test_a_sweep_runs_on_a_real_ray_instance(tmp_path, capsys):
     pytest.importorskip("ray")
     out = tmp_path / "sw"

@@ -70,6 +70,7 @@ def test_an_mp4_of_two_episodes_reads_back(gl, hopper, tmp_path, capsys):
     assert got["returns"] == plain["returns"]
 
 
+@pytest.mark.long
 def test_a_gif_reads_back(gl, hopper, tmp_path, capsys):
     path = tmp_path / "hop.gif"
     got = _eval_json(capsys, hopper, "--video", path, "--episodes", "1", "--fps", "125")
