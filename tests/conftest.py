@@ -28,9 +28,9 @@ settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "ci"))
 
 
 def pytest_collection_modifyitems(items):
-    """The tests marked ``long`` (each a learning run of tens of seconds) first, the others in their
-    order: the suite runs on two pytest-xdist workers (pyproject's addopts), which then share the long
-    ones from the start and finish together, instead of one worker taking the last long test alone."""
+    """The tests marked ``long`` (ten seconds or more: the learning runs, a real Ray) first, the others
+    in their order: the suite runs on a pytest-xdist worker per core (pyproject's addopts), which then
+    share the long ones from the start and finish together, instead of one taking the last one alone."""
     items.sort(key=lambda item: item.get_closest_marker("long") is None)  # a stable sort
 
 
