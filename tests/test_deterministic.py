@@ -370,12 +370,12 @@ TD3_FLAGS = "--policy-delay 3 --target-policy-noise 0.3 --target-noise-clip 0.4 
 @pytest.fixture(scope="module")
 def td3_run(tmp_path_factory):
     """aced train --algo td3 with its own settings, and --phi and --target-std, which mean nothing for it
-    (--target-std 20 is beyond what ACED takes: it is not ACED's run, so it is not refused either)."""
+    (valid values: a wrong one is refused whichever algorithm reads it)."""
     run = tmp_path_factory.mktemp("td3") / "run"
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         code = main(
-            ["train", "--algo", "td3", "--phi", "log", "--target-std", "20", *TD3_FLAGS, *TINY, "--out", str(run)]
+            ["train", "--algo", "td3", "--phi", "log", "--target-std", "0.3", *TD3_FLAGS, *TINY, "--out", str(run)]
         )
     return code, err.getvalue(), run
 
@@ -445,11 +445,18 @@ BAD = [
     (["--algo", "td3", "--target-noise-clip", "nan"], "--target-noise-clip must be a finite number >= 0"),
     (["--algo", "td3", "--target-policy-noise", "-0.1"], "--target-policy-noise must be a finite number >= 0"),
     (["--algo", "ppo"], "unknown algorithm 'ppo': choose one of aced, td3, ddpg"),
+    # a bad value is refused even where the setting would change nothing: it is still wrong
+    (["--policy-delay", "0"], "--policy-delay must be at least 1"),
+    (["--algo", "ddpg", "--target-noise-clip", "-1"], "--target-noise-clip must be a finite number >= 0"),
+    (["--algo", "td3", "--policy", "bogus"], "unknown policy 'bogus'"),
+    (["--algo", "td3", "--n", "0"], "--n must be at least 1"),
+    (["--algo", "td3", "--target-std", "20"], "--target-std must be in (0, 10]"),
+    (["--reg", "entropy", "--policy", "sg", "--phi", "bogus"], "unknown phi 'bogus'"),
 ]
 
 
 @pytest.mark.parametrize("args, message", BAD)
-def test_a_bad_td3_or_ddpg_value_is_one_sentence(args, message, tmp_path, capsys, monkeypatch):
+def test_a_bad_value_is_one_sentence_whichever_algorithm_reads_it(args, message, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)  # a default run folder, if one were made, lands here
     code = main(["train", "--env", "Pendulum-v1", *args])
     err = capsys.readouterr().err

@@ -92,9 +92,14 @@ def test_the_agents_settings_check_is_one_sentence_that_validate_passes_on(setti
 
 
 def test_settings_the_regularizer_does_not_read_pass_the_check():
-    agent.check_settings(TrainConfig(reg="gmd", phi="nonsense"))  # gmd has no kernel
+    agent.check_settings(TrainConfig(reg="gmd", phi="log"))  # gmd has no kernel
     agent.check_settings(TrainConfig(reg="entropy", policy="nf", n_samples=1))  # no pairs needed
     agent.check_settings(TrainConfig(reg="none", n_samples=1))
+
+
+def test_a_wrong_value_is_refused_even_where_nothing_reads_it():
+    with pytest.raises(agent.SettingsError, match="unknown phi 'nonsense'"):
+        agent.check_settings(TrainConfig(reg="gmd", phi="nonsense"))
 
 
 # ---------------------------------------------------------------------------

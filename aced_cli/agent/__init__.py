@@ -31,9 +31,14 @@ def algorithm_of(config) -> type[Algorithm]:
 
 
 def check_settings(config) -> None:
-    """Refuse the settings of a TrainConfig that its algorithm cannot be built from: a SettingsError
-    with one sentence (``training.config.validate`` passes it on as a ConfigError)."""
-    algorithm_of(config).check_settings(config)
+    """Refuse the settings of a TrainConfig that its algorithm cannot be built from, and a wrong value
+    of a setting only other algorithms read (``--policy-delay 0`` with ACED: it would change nothing,
+    but it is still wrong): a SettingsError with one sentence (``training.config.validate`` passes it
+    on as a ConfigError)."""
+    mine = algorithm_of(config)
+    mine.check_settings(config)
+    for other in ALGORITHMS.values():
+        other.check_values(config)
 
 
 def make_agent(config, obs_dim: int, act_dim: int, rng: np.random.Generator, dtype=np.float32) -> Algorithm:

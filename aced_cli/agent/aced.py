@@ -60,49 +60,28 @@ class ACED(Algorithm):
         self.alpha_target = self.regularizer.target_value(self.act_dim, config.target_std) if tuned else None
 
     @classmethod
-    def check_settings(cls, config) -> None:
-        """Refuse the settings of the policy, the samples, the regularizer and its weight that cannot
-        make an update, one sentence each."""
+    def check_values(cls, config) -> None:
+        """Refuse a policy, regularizer, kernel or target name it does not know, and a count, a
+        target or a weight out of range, one sentence each."""
         if config.policy not in POLICIES:
             raise SettingsError(f"unknown policy '{config.policy}': choose one of {', '.join(POLICIES)}")
-        reg = regularizer_class(config.reg)
-        if reg.needs_density and config.policy not in DENSITY_POLICIES:
-            raise SettingsError(
-                f"the {reg.title} needs a density: use it with --policy {' or '.join(DENSITY_POLICIES)}"
-            )
+        regularizer_class(config.reg)
         if config.atoms < 1:
             raise SettingsError(f"--atoms must be at least 1, got {config.atoms}")
         if config.noise_dim < 0:
             raise SettingsError(f"--noise-dim must be >= 0 (0: the action dimension), got {config.noise_dim}")
         if config.joint_samples < 1:
             raise SettingsError(f"--joint-samples must be at least 1, got {config.joint_samples}")
-        if config.joint and not reg.has_joint_form:
-            joint = [name for name, other in REGULARIZERS.items() if other.has_joint_form]
-            raise SettingsError(
-                f"--joint is a form of the {', '.join(joint[:-1])} and {joint[-1]} regularizers, not of '{config.reg}'"
-            )
-        if reg.has_kernel:
-            try:
-                ged.get_phi(config.phi)
-            except ValueError as exc:
-                raise SettingsError(str(exc)) from None
-        if config.n_samples < 2 and reg.needs_pairs:
-            raise SettingsError(
-                f"--n must be at least 2 (the regularizer needs a pair of samples per state), got {config.n_samples}"
-            )
+        try:
+            ged.get_phi(config.phi)
+        except ValueError as exc:
+            raise SettingsError(str(exc)) from None
         if config.n_samples < 1:
             raise SettingsError(f"--n must be at least 1, got {config.n_samples}")
-        if not 0 <= config.n_q <= config.n_samples:
-            raise SettingsError(
-                f"--n-q must be between 1 and --n ({config.n_samples}), or 0 for all N; got {config.n_q}"
-            )
+        if config.n_q < 0:
+            raise SettingsError(f"--n-q must be between 1 and --n, or 0 for all N; got {config.n_q}")
         if config.target_of not in TARGETS_OF:
             raise SettingsError(f"--target-of must be one of {', '.join(TARGETS_OF)}, got '{config.target_of}'")
-        if config.target_of == "spread" and (not reg.has_pair_term or config.alpha != "auto"):
-            raise SettingsError(
-                "--target-of spread tunes alpha on the pair term of the GED regularizer: it needs "
-                "--reg ged (or internal) and --alpha auto"
-            )
         if not 0 < config.target_std <= MAX_TARGET_STD:
             raise SettingsError(
                 f"--target-std must be in (0, {MAX_TARGET_STD:g}] (tanh({MAX_TARGET_STD:g} Z) sits at the bounds "
@@ -115,6 +94,35 @@ class ACED(Algorithm):
                 raise SettingsError(f"--alpha must be 'auto' or a number >= 0, got '{config.alpha}'") from None
             if not (value >= 0 and math.isfinite(value)):
                 raise SettingsError(f"--alpha must be 'auto' or a number >= 0, got {config.alpha}")
+
+    @classmethod
+    def check_settings(cls, config) -> None:
+        """Refuse the settings of the policy, the samples, the regularizer and its weight that cannot
+        make an update together, one sentence each."""
+        cls.check_values(config)
+        reg = regularizer_class(config.reg)
+        if reg.needs_density and config.policy not in DENSITY_POLICIES:
+            raise SettingsError(
+                f"the {reg.title} needs a density: use it with --policy {' or '.join(DENSITY_POLICIES)}"
+            )
+        if config.joint and not reg.has_joint_form:
+            joint = [name for name, other in REGULARIZERS.items() if other.has_joint_form]
+            raise SettingsError(
+                f"--joint is a form of the {', '.join(joint[:-1])} and {joint[-1]} regularizers, not of '{config.reg}'"
+            )
+        if config.n_samples < 2 and reg.needs_pairs:
+            raise SettingsError(
+                f"--n must be at least 2 (the regularizer needs a pair of samples per state), got {config.n_samples}"
+            )
+        if config.n_q > config.n_samples:
+            raise SettingsError(
+                f"--n-q must be between 1 and --n ({config.n_samples}), or 0 for all N; got {config.n_q}"
+            )
+        if config.target_of == "spread" and (not reg.has_pair_term or config.alpha != "auto"):
+            raise SettingsError(
+                "--target-of spread tunes alpha on the pair term of the GED regularizer: it needs "
+                "--reg ged (or internal) and --alpha auto"
+            )
 
     @classmethod
     def inert_settings(cls, config) -> dict[str, str]:

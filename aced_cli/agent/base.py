@@ -47,9 +47,16 @@ class Algorithm(ABC):
 
     @classmethod
     @abstractmethod
+    def check_values(cls, config) -> None:
+        """Refuse a value of one of its own ``settings`` that is wrong whatever the others say (an
+        unknown policy, a negative noise): a SettingsError, one sentence each. It is asked of every
+        algorithm, since a wrong value is refused even where it would change nothing."""
+
+    @classmethod
     def check_settings(cls, config) -> None:
-        """Refuse the settings of a TrainConfig this algorithm cannot be built from: a SettingsError,
-        one sentence each."""
+        """Refuse the settings of a TrainConfig this algorithm cannot be built from: its values, then
+        the combinations that cannot work together; a SettingsError, one sentence each."""
+        cls.check_values(config)
 
     @classmethod
     def inert_settings(cls, config) -> dict[str, str]:

@@ -51,7 +51,7 @@ class DeterministicActorCritic(Algorithm):
         self.actor_opt = nn.Adam(self.actor_params, lr=config.lr)
 
     @classmethod
-    def check_settings(cls, config) -> None:
+    def check_values(cls, config) -> None:
         _check_noise("--exploration-noise", config.exploration_noise)
 
     @abstractmethod
@@ -135,8 +135,8 @@ class TD3(DeterministicActorCritic):
         self.updates = np.zeros(1, dtype=np.int64)  # critic updates so far: the delay counts them
 
     @classmethod
-    def check_settings(cls, config) -> None:
-        super().check_settings(config)
+    def check_values(cls, config) -> None:
+        super().check_values(config)
         _check_noise("--target-policy-noise", config.target_policy_noise)
         _check_noise("--target-noise-clip", config.target_noise_clip)
         if config.policy_delay < 1:
