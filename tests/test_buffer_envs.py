@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from aced_cli.agent.buffer import Batch, ReplayBuffer
+from aced_cli.errors import AcedWarning
 from aced_cli.training import envs
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # so that `toy_envs` is importable
@@ -180,6 +181,25 @@ def test_make_env_pendulum():
         assert np.isfinite(reward)
     finally:
         env.close()
+
+
+def test_the_deprecation_in_gymnasiums_halfcheetah_model_is_not_printed(capfd):
+    """MuJoCo 4 prints a line on compiling HalfCheetah's model (its settotalmass attribute): a
+    user can do nothing about it, so making the env prints nothing, and MuJoCo's handler is back."""
+    import warnings
+
+    import mujoco
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # nor does it become a warning of ours
+        envs.make_env("HalfCheetah-v4").close()
+    out, err = capfd.readouterr()
+    assert "settotalmass" not in out + err and mujoco.get_mju_user_warning() is None
+
+
+def test_any_other_mujoco_warning_is_one_warning_of_ours():
+    with pytest.warns(AcedWarning, match=r"^MuJoCo: Nan, Inf or huge value in QACC$"):
+        envs.relay_mujoco_warning("Nan, Inf or huge value in QACC")
 
 
 def test_make_env_rejects_discrete_actions():

@@ -3,12 +3,17 @@ one affine map between the agent's [-1, 1] actions and the env's bounds."""
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import warnings
 
 import numpy as np
 
-from ..errors import AcedError
+from ..errors import AcedError, warn
+
+# MuJoCo 4's compiler warns of a deprecated attribute in a model file Gymnasium ships (HalfCheetah's
+# settotalmass), once per env made: nothing a user can act on, so it is dropped
+SHIPPED_MODEL_DEPRECATIONS = ("compiler attribute 'settotalmass' is deprecated",)
 
 
 class EnvError(AcedError, ValueError):
@@ -29,7 +34,7 @@ def make_env(env_id: str, render_mode: str | None = None, **kwargs):
     else:
         name = env_id
     try:
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), _mujoco_warnings(name):
             warnings.simplefilter("ignore", DeprecationWarning)  # v4 MuJoCo ids are the paper's
             env = gym.make(name, **({"render_mode": render_mode} if render_mode else {}), **kwargs)
     except gym.error.Error as exc:
@@ -38,6 +43,36 @@ def make_env(env_id: str, render_mode: str | None = None, **kwargs):
         raise EnvError(f"environment '{env_id}' needs a package that is not installed: {exc}") from None
     check_spaces(env, env_id)
     return env
+
+
+def relay_mujoco_warning(message: str) -> None:
+    """A warning of MuJoCo's as one AcedWarning, but for the deprecations of the shipped models."""
+    if not message.startswith(SHIPPED_MODEL_DEPRECATIONS):
+        warn(f"MuJoCo: {message}")
+
+
+@contextlib.contextmanager
+def _mujoco_warnings(name: str):
+    """While a MuJoCo env is made, MuJoCo's warnings go through ``relay_mujoco_warning`` instead of
+    its own lines on stdout; the handler before is put back after (warnings while stepping, such as
+    an unstable simulation, keep MuJoCo's own)."""
+    import gymnasium as gym
+
+    try:
+        mujoco_env = "mujoco" in str(gym.spec(name).entry_point)
+    except gym.error.Error:  # an unknown id: gym.make says so
+        mujoco_env = False
+    if not mujoco_env:
+        yield
+        return
+    import mujoco
+
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(relay_mujoco_warning)
+    try:
+        yield
+    finally:
+        mujoco.set_mju_user_warning(previous)
 
 
 def check_spaces(env, env_id: str) -> None:
