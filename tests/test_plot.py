@@ -154,6 +154,15 @@ def test_variants_picks_the_curves_by_name_or_group(tmp_path, capsys):
     assert out.err == f"aced: warning: no runs of ddpg in {root}\n"  # figure2's DDPG is not there
     assert main(["plot", str(root), "--variants", "td3,nf"]) == 0
     assert "td3 (1 seed)" in capsys.readouterr().out
+    # the legend, the markers and the colours follow the order of --variants
+    assert main(["plot", str(root), "--variants", "td3,sac,dm-power-0.25"]) == 0
+    legend = [line.split() for line in capsys.readouterr().out.splitlines() if "seed" in line]
+    assert [(marker, name) for marker, name, *_ in legend] == [
+        ("▲", "dm-power-0.25"),
+        ("●", "td3"),
+        ("■", "sac"),
+        ("▲", "dm-power-0.25"),
+    ]
     assert main(["plot", str(root), "--variants", "ddpg"]) == 2
     assert capsys.readouterr().err == (
         f"aced: error: no runs of ddpg in {root} (they hold dm-power-0.25, nf, sac, td3)\n"

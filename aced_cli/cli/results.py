@@ -91,8 +91,11 @@ def plot(
     if not found:
         raise UserError(f"no run folders (with a config.json) in {', '.join(map(str, dirs))}")
     grouped, _ = group_runs(found, known_variants_near(dirs))
+    # the legend and the colours in the order of --variants (figure2: ACED, SAC, TD3, DDPG), else by name
     if variants:
         grouped = select_variants(grouped, variants, dirs)
+    else:
+        grouped = dict(sorted(grouped.items(), key=lambda item: item[0][1]))
     band = "ci" if ci else "std"
     drawn = pl.curves(grouped, metric, x, band)
     if not drawn:

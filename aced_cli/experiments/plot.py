@@ -102,13 +102,14 @@ def curves(grouped: dict, metric: str = "eval", x: str = "steps", band: str = "s
 def save_png(
     found: list[Curve], path, metric: str = "eval", x: str = "steps", band: str = "std", title: str = ""
 ) -> None:
-    """One matplotlib panel per env: each variant's mean line and its band."""
+    """One matplotlib panel per env: each variant's mean line and its band, the variants in the
+    order of ``found``, each in one colour across the panels."""
     try:
         from matplotlib.figure import Figure  # the OO API: no pyplot, no backend state
     except ImportError:
         raise ImportError("PNG plots need matplotlib: pip install 'aced-cli[plot]'") from None
     envs = sorted({c.env for c in found})
-    labels = sorted({c.label for c in found})
+    labels = list(dict.fromkeys(c.label for c in found))
     colors = {name: f"C{i % 10}" for i, name in enumerate(labels)}
     ncol = min(3, len(envs))
     nrow = -(-len(envs) // ncol)
@@ -142,7 +143,7 @@ def text_panels(found: list[Curve], width: int = 64, height: int = 14, metric: s
     """The same panels for a terminal: rich Text, one marker and colour per variant, the band dotted."""
     from rich.text import Text
 
-    labels = sorted({c.label for c in found})
+    labels = list(dict.fromkeys(c.label for c in found))
     style = {name: (MARKERS[i % len(MARKERS)], STYLES[i % len(STYLES)]) for i, name in enumerate(labels)}
     out = []
     for env in sorted({c.env for c in found}):

@@ -191,12 +191,14 @@ def variant_names(text: str) -> list[str]:
 
 def of_variants(grouped: dict, names: list[str]) -> tuple[dict, list[str]]:
     """The groups {(env, label): runs} of the variants ``names`` (a label ``td3 learning-starts=25000``
-    is a td3 too), and the names that have none."""
+    is a td3 too), in the order of ``names``, and the names that have none."""
 
     def named(label_: str, name: str) -> bool:
         return label_ == name or label_.startswith(name + " ")
 
-    kept = {key: runs for key, runs in grouped.items() if any(named(key[1], n) for n in names)}
+    kept: dict = {}
+    for n in names:
+        kept.update({key: runs for key, runs in grouped.items() if named(key[1], n) and key not in kept})
     missing = [n for n in names if not any(named(key[1], n) for key in grouped)]
     return kept, missing
 
