@@ -254,3 +254,17 @@ def test_a_td3_baseline_divides_by_td3_and_shows_no_paper_figure(table, capsys, 
     assert main(["report", str(table), "--horizon", "300", "--baseline", "td3"]) == 0
     out = capsys.readouterr().out
     assert "Table 3: each variant / td3" in out and "no paper figure beside ratios over td3." in out
+
+
+def test_variants_keeps_the_named_variants_and_the_baseline(table, capsys):
+    write_run(table / "t0", [(100, 20.0), (200, 25.0), (300, 30.0)], env="Hopper-v4", seed=0, algo="td3")
+    assert main(["report", str(table), "--horizon", "300", "--variants", "td3", "--json"]) == 0
+    cells = {(c["env"], c["variant"]) for c in json.loads(capsys.readouterr().out)["groups"]}
+    # td3, and sac for its ratio; not ACED
+    assert cells == {("Hopper-v4", "td3"), ("Hopper-v4", "sac"), ("HalfCheetah-v4", "sac")}
+    assert main(["report", str(table), "--horizon", "300", "--variants", "figure2", "--json"]) == 0
+    out = capsys.readouterr()
+    assert {c["variant"] for c in json.loads(out.out)["groups"]} == {"dm-power-0.25", "sac", "td3"}
+    assert out.err == f"aced: warning: no runs of ddpg in {table}\n"
+    assert main(["report", str(table), "--variants", "ddpg"]) == 2
+    assert capsys.readouterr().err == f"aced: error: no runs of ddpg in {table} (they hold dm-power-0.25, sac, td3)\n"

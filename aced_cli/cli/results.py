@@ -22,6 +22,9 @@ def report(
     as_csv: bool = typer.Option(False, "--csv", help="print one CSV row per env and variant"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object (cells, ratios and every run)"),
     runs: bool = typer.Option(False, "--runs", help="also list every run"),
+    variants: str = typer.Option(
+        "", help="only these variants (and the baseline): comma-separated names or groups (figure2, table3)"
+    ),
 ):
     """The paper's Table 3 from run folders: per env and variant, mean ± std over seeds, ratios to SAC."""
     import numpy as np
@@ -42,7 +45,10 @@ def report(
     if not found:
         raise UserError(f"no run folders (with a config.json) in {', '.join(map(str, dirs))}")
     with np.errstate(all="ignore"):  # returns beyond float range give inf or nan figures, not numpy's warnings
-        result = rp.build(found, horizon=horizon, metric=metric, baseline=baseline, known=known_variants_near(dirs))
+        select = (lambda grouped: select_variants(grouped, variants, dirs)) if variants else None
+        result = rp.build(
+            found, horizon=horizon, metric=metric, baseline=baseline, known=known_variants_near(dirs), select=select
+        )
         if as_json:
             print(json.dumps(tables.to_json(result), indent=2))
         elif as_csv:

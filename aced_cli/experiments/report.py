@@ -244,10 +244,17 @@ def build(
     metric: str = "best",
     baseline: str = "sac",
     known: list[Variant] | None = None,
+    select=None,
 ) -> Report:
+    """The report of ``runs``: their groups, scored up to ``horizon``, and each group's ratio over
+    the ``baseline`` of its env. ``select`` (the groups {(env, label): runs} -> the groups to report,
+    ``cli.results.select_variants``) keeps some variants; the baseline's groups stay in for the ratios."""
     if metric not in METRICS:
         raise ValueError(f"unknown metric '{metric}': choose one of {', '.join(METRICS)}")
     grouped, shared = group_runs(runs, known)
+    if select is not None:
+        kept = select(grouped)
+        grouped = {k: v for k, v in grouped.items() if k in kept or k[1] == baseline}
     ordered = [Group(env, name, [score(r, horizon, name) for r in members]) for (env, name), members in grouped.items()]
     ratios = {}
     for g in ordered:
