@@ -455,6 +455,15 @@ BAD = [
 ]
 
 
+def test_a_combination_that_only_another_algorithm_forbids_is_not_refused():
+    """ACED's pair regularizer needs --n 2 or more; TD3 reads no --n, so --n 1 is inert for it, not wrong."""
+    config = dataclasses.replace(PRESETS["td3"].config(), n_samples=1)
+    agents.check_settings(config)
+    assert "n_samples" in inert_settings(config)
+    with pytest.raises(agents.SettingsError, match="--n must be at least 2"):
+        agents.check_settings(dataclasses.replace(config, algo="aced"))
+
+
 @pytest.mark.parametrize("args, message", BAD)
 def test_a_bad_value_is_one_sentence_whichever_algorithm_reads_it(args, message, tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)  # a default run folder, if one were made, lands here
