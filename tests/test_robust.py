@@ -94,6 +94,7 @@ def test_resume_writes_a_lost_or_broken_config_json_anew(tmp_path):
     resume(run, steps=200, quiet=True)
     written = json.loads((run / "config.json").read_text())
     assert written["config"]["steps"] == 200 and written["spaces"]["act_dim"] == 1
+    assert [m["from_step"] for m in written["machines"]] == [150]  # the machine of steps 1-150 is not known
 
 
 def test_resume_refuses_what_it_cannot_continue(tmp_path, capsys):

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from ..training.config import DEFAULTS, canonical, flag_of
 from ..training.display import sparkline
+from ..training.folder import describe_machine
 from .runs import checkpoint_step, read_run
 from .variants import format_value, label
 
@@ -35,6 +36,7 @@ def run_facts(run: Path) -> list[tuple[str, str]]:
         ]
     else:
         rows.append(("evaluations", "none yet"))
+    rows.append(("machine", _machine_text(r.machines)))
     rows.append(("resume", _resume_text(run, r)))
     if (run / "best.npz").is_file():
         rows.append(("evaluate", f"aced eval {run / 'best.npz'}"))
@@ -46,6 +48,14 @@ def run_facts(run: Path) -> list[tuple[str, str]]:
     ]
     rows.append(("settings", " ".join(changed) if changed else "the defaults"))
     return rows
+
+
+def _machine_text(machines: list[dict]) -> str:
+    if not machines:
+        return "not recorded (config.json of an earlier version)"
+    if len(machines) == 1 and machines[0]["from_step"] == 0:
+        return describe_machine(machines[0])
+    return "; ".join(f"from step {m['from_step']:,}: {describe_machine(m)}" for m in machines)
 
 
 def _resume_text(run: Path, r) -> str:

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..training.config import DEFAULTS, RENAMED, ConfigError, TrainConfig, canonical, validate
-from ..training.folder import RunFolderError, read_progress
+from ..training.folder import RunFolderError, read_progress, recorded_machines
 
 # settings that do not change what a run learns: runs that differ only in these are seeds of one variant
 NOT_ALGORITHMIC = ("env", "seed", "steps", "threads", "checkpoint_every")
@@ -27,6 +27,7 @@ class Run:
     config: TrainConfig
     step: int  # environment steps done (the checkpoint's, else the last progress row's)
     rows: list[dict] = field(default_factory=list)  # progress.csv (``read_progress``: None where empty)
+    machines: list[dict] = field(default_factory=list)  # config.json's: where it ran, from which step on
 
     @property
     def finished(self) -> bool:
@@ -90,6 +91,11 @@ def checked_setting(name: str, value, where) -> object:
 
 def read_config(path: Path) -> TrainConfig:
     """The settings of the run in ``path`` (its config.json), checked as a new run's are."""
+    return settings_of(path, config_json(path))
+
+
+def config_json(path: Path):
+    """The JSON of the config.json in the run folder ``path``, RunFolderError in one sentence if unreadable."""
     file = path / "config.json"
     if not path.is_dir():
         raise RunFolderError(f"{path} is a file, not a run folder" if path.exists() else f"{path}: no such folder")
@@ -107,6 +113,12 @@ def read_config(path: Path) -> TrainConfig:
         raise RunFolderError(f"{file} is not valid JSON ({exc.msg} at line {exc.lineno}, column {exc.colno})") from None
     except (ValueError, RecursionError) as exc:
         raise RunFolderError(f"{file} is not readable JSON ({str(exc)[:80]})") from None
+    return data
+
+
+def settings_of(path: Path, data) -> TrainConfig:
+    """The settings in ``data``, the JSON of ``path``'s config.json, checked as a new run's are."""
+    file = path / "config.json"
     settings = data.get("config") if isinstance(data, dict) else None
     if not isinstance(settings, dict):
         what = "" if isinstance(data, dict) else " at its top level"
@@ -136,14 +148,15 @@ def read_run(path: str | Path) -> Run:
     from ..errors import warn
 
     path = Path(path)
-    config = read_config(path)
+    data = config_json(path)
+    config = settings_of(path, data)
     rows, skipped = read_progress(path / "progress.csv")
     if skipped:
         warn(skipped)
     step = checkpoint_step(path)
     if step is None:
         step = int(rows[-1]["step"]) if rows else 0
-    return Run(path, config, step, rows)
+    return Run(path, config, step, rows, recorded_machines(data))
 
 
 def find_runs(paths: list[str | Path]) -> list[Run]:

@@ -8,6 +8,7 @@ import io
 
 import numpy as np
 
+from ..training.folder import describe_machine
 from .report import (
     METRICS,
     PAPER_BASELINE,
@@ -40,8 +41,30 @@ def _paper(label_: str, env: str, baseline: str) -> str:
     return "-" if v is None else f"{v:.1f}%"
 
 
+def machines(report: Report) -> list[str]:
+    """Every machine the report's runs ran on (as config.json records it), in words, in the order met."""
+    seen: dict[str, None] = {}
+    for g in report.groups:
+        for s in g.scores:
+            seen.update(dict.fromkeys(describe_machine(m) for m in s.run.machines))
+    return list(seen)
+
+
+def _hours(report: Report, g, known: list[str]) -> str:
+    """A cell's mean hours, and where the report's runs ran on several machines, the numbers of its own
+    ("0.93 [1,2]": the notes list them)."""
+    mean = g.stats("hours")[0]
+    if mean is None:
+        return "-"
+    if len(known) < 2:
+        return f"{mean:.2f}"
+    mine = {known.index(describe_machine(m)) + 1 for s in g.scores for m in s.run.machines}
+    return f"{mean:.2f}" + (f" [{','.join(map(str, sorted(mine)))}]" if mine else "")
+
+
 def group_rows(report: Report) -> list[list[str]]:
     rows = []
+    known = machines(report)
     for g in report.groups:
         seeds = ",".join(map(str, g.seeds))
         reached = min((s.reached for s in g.scores), default=0)
@@ -54,7 +77,7 @@ def group_rows(report: Report) -> list[list[str]]:
                 _ms(*g.stats("final")[:2]),
                 _ms(*g.stats("auc")[:2]),
                 f"{reached:,}",
-                "-" if g.stats("hours")[0] is None else f"{g.stats('hours')[0]:.2f}",
+                _hours(report, g, known),
                 g.marks,
             ]
         )
@@ -148,9 +171,29 @@ def notes(report: Report) -> list[str]:
         out.append("* a run of this cell is unfinished (still running, or stopped: aced sweep resumes it).")
     if "∅" in marks:
         out.append("∅ a run of this cell has no evaluation yet (counted in seeds, not in the figures).")
+    out += machine_notes(report)
     if report.groups and not any(g.label == report.baseline for g in report.groups):
         out.append(f"no '{report.baseline}' runs found: no ratios (--baseline names another variant).")
     return out
+
+
+def machine_notes(report: Report) -> list[str]:
+    """What machines the hours are of: one, or the numbered list the hours cells refer to; and how many
+    runs do not say (made by a version that did not record it)."""
+    known = machines(report)
+    runs = [s.run for g in report.groups for s in g.scores]
+    silent = sum(not r.machines for r in runs)
+    unsaid = (
+        f"; {silent} of the {len(runs)} runs do not record their machine (made by an earlier version)"
+        if silent and known
+        else ""
+    )
+    if len(known) == 1:
+        return [f"hours: on {known[0]}{unsaid}."]
+    if known:
+        listed = "; ".join(f"[{i}] {text}" for i, text in enumerate(known, 1))
+        return [f"hours: from {len(known)} machines, numbered beside each cell's hours: {listed}{unsaid}."]
+    return []
 
 
 def markdown(report: Report) -> str:
@@ -189,6 +232,7 @@ def to_csv(report: Report) -> str:
             "ratio_lo",
             "ratio_hi",
             "paper_ratio_pct",
+            "machines",
         ]
     )
     num = lambda v: "" if v is None else f"{v:.6g}"  # noqa: E731
@@ -207,6 +251,7 @@ def to_csv(report: Report) -> str:
                 g.marks,
                 *map(num, r),
                 num(paper),
+                "; ".join(dict.fromkeys(describe_machine(m) for s in g.scores for m in s.run.machines)),
             ]
         )
     return buf.getvalue()
@@ -259,6 +304,7 @@ def to_json(report: Report) -> dict:
                 "final": s.final,
                 "auc": s.auc,
                 "hours": s.hours,
+                "machines": s.run.machines,
             }
             for g in report.groups
             for s in g.scores

@@ -69,32 +69,64 @@ def run_folder_lock(run_dir: Path):
     )
 
 
-def write_config(run_dir: Path, config: TrainConfig, spaces: dict, facts: dict) -> None:
+def write_config(run_dir: Path, config: TrainConfig, spaces: dict, facts: dict, from_step: int = 0) -> None:
     """config.json: the settings, the env's spaces, the algorithm's ``facts`` (ACED's: the automatic
-    alpha's target, ``alpha_target``), the library versions."""
+    alpha's target, ``alpha_target``), the library versions and the machine (``runtime.machine``),
+    which computes the run from ``from_step`` on."""
     data = {
         "config": config.to_dict(),
         "spaces": spaces,
         **facts,
         "versions": runtime.library_versions(),
+        "machines": [{"from_step": int(from_step), **runtime.machine()}],
     }
     atomic_write(run_dir / "config.json", json.dumps(data, indent=2))
 
 
-def update_config(run_dir: Path, config: TrainConfig, spaces: dict, facts: dict) -> None:
-    """On a resume, config.json's settings become the resumed run's (``--steps`` moves the total,
-    ``--threads``); the spaces, the target and the versions it started with stay as they were.
-    A config.json that is gone or unreadable is written anew."""
+def update_config(run_dir: Path, config: TrainConfig, spaces: dict, facts: dict, step: int) -> None:
+    """On a resume at ``step``, config.json's settings become the resumed run's (``--steps`` moves the
+    total, ``--threads``), and a machine other than the last one recorded is added to its
+    ``machines`` from ``step`` on; the spaces, the target and the versions it started with stay as
+    they were. A config.json that is gone or unreadable is written anew."""
     path = run_dir / "config.json"
     try:
         data = json.loads(path.read_text())
         settings = data["config"]
     except (OSError, ValueError, KeyError, TypeError):
-        write_config(run_dir, config, spaces, facts)
+        write_config(run_dir, config, spaces, facts, from_step=step)
         return
-    if settings != config.to_dict():
-        data["config"] = config.to_dict()
+    changed = settings != config.to_dict()
+    data["config"] = config.to_dict()
+    here = runtime.machine()
+    # a folder of a version that did not record them (or a damaged record): recorded from here on
+    machines = recorded_machines(data)
+    last = machines[-1] if machines else {}
+    if {k: v for k, v in last.items() if k != "from_step"} != here:
+        data["machines"] = [*machines, {"from_step": int(step), **here}]
+        changed = True
+    if changed:
         atomic_write(path, json.dumps(data, indent=2))
+
+
+def recorded_machines(data) -> list[dict]:
+    """The machines a config.json's run ran on (``update_config``), each with the step it started
+    there; none for a folder of a version that did not record them, or a damaged record."""
+    machines = data.get("machines") if isinstance(data, dict) else None
+    if not isinstance(machines, list):
+        return []
+    return [m for m in machines if isinstance(m, dict) and isinstance(m.get("from_step"), int)]
+
+
+def describe_machine(machine: dict) -> str:
+    """One machine of ``recorded_machines`` in words: "Intel(R) Xeon(R) Processor, 2 CPUs, OpenBLAS
+    0.3.31 (SkylakeX kernels, 1 thread)"."""
+    text = f"{machine.get('cpu') or 'an unknown CPU'}, {machine.get('cpus') or '?'} CPUs"
+    if machine.get("blas"):
+        threads = machine.get("blas_threads")
+        how = [f"{machine['blas_kernels']} kernels"] if machine.get("blas_kernels") else []
+        how += [f"{threads} thread{'s' if threads != 1 else ''}"] if isinstance(threads, int) else []
+        text += f", {machine['blas']}" + (f" ({', '.join(how)})" if how else "")
+    return text
 
 
 # ---------------------------------------------------------------------------

@@ -30,6 +30,18 @@ _GETTERS = (
     "openblas_get_num_threads64_",
     "openblas_get_num_threads",
 )
+_CORENAMES = (
+    "scipy_openblas_get_corename64_",
+    "scipy_openblas_get_corename",
+    "openblas_get_corename64_",
+    "openblas_get_corename",
+)
+_CONFIGS = (
+    "scipy_openblas_get_config64_",
+    "scipy_openblas_get_config",
+    "openblas_get_config64_",
+    "openblas_get_config",
+)
 
 
 def _openblas_libs() -> list[ctypes.CDLL]:
@@ -56,14 +68,20 @@ def set_blas_threads(n: int) -> bool:
     return done
 
 
-def get_blas_threads() -> int | None:
+def _blas_call(names: tuple[str, ...], restype):
+    """The first of ``names`` that the loaded OpenBLAS exports, called without arguments (None if none is)."""
     for lib in _openblas_libs():
-        for name in _GETTERS:
-            getter = getattr(lib, name, None)
-            if getter is not None:
-                getter.restype = ctypes.c_int
-                return int(getter())
+        for name in names:
+            function = getattr(lib, name, None)
+            if function is not None:
+                function.restype = restype
+                return function()
     return None
+
+
+def get_blas_threads() -> int | None:
+    threads = _blas_call(_GETTERS, ctypes.c_int)
+    return None if threads is None else int(threads)
 
 
 _M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # glibc's mallopt parameter numbers (malloc.h)
@@ -166,3 +184,39 @@ def library_versions() -> dict[str, str]:
             versions[dist] = "not installed"
     versions["kernels"] = kernels.backend()  # what ran the elementwise passes (same results either way)
     return versions
+
+
+def cpu_model() -> str:
+    """The CPU's model name as the OS reports it (/proc/cpuinfo on Linux), else the platform's word for it."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                key, _, value = line.partition(":")
+                if key.strip() == "model name" and value.strip():
+                    return value.strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine() or "unknown"
+
+
+def machine() -> dict:
+    """What this process computes on: the CPU's model, how many CPUs it may use, the BLAS library and the
+    kernels it runs (OpenBLAS picks them by CPU unless OPENBLAS_CORETYPE names them), and its threads.
+
+    A run folder records it beside the versions, and once more from the step where a resume moves the
+    run to another machine: a run's hours are those of the machines it ran on (``aced report`` says
+    when a cell's hours mix machines). Where the BLAS is not OpenBLAS its fields are None.
+    """
+    import os
+
+    raw = _blas_call(_CONFIGS, ctypes.c_char_p)
+    config = raw.decode(errors="replace").split() if raw else []
+    kernels = _blas_call(_CORENAMES, ctypes.c_char_p)
+    cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return {
+        "cpu": cpu_model(),
+        "cpus": cpus,
+        "blas": " ".join(config[:2]) if len(config) >= 2 else None,  # "OpenBLAS 0.3.31"
+        "blas_kernels": kernels.decode(errors="replace").strip() if kernels else None,
+        "blas_threads": get_blas_threads(),
+    }

@@ -114,7 +114,7 @@ class Trainer:
         if not self.quiet:
             self.console.print(settings_table(cfg, self._run_facts(resumed)))
         if resumed:
-            update_config(self.run_dir, cfg, self.spaces, self.agent.facts())  # --steps may move the total
+            update_config(self.run_dir, cfg, self.spaces, self.agent.facts(), self.step)  # --steps may move the total
         else:
             self.write_config()
         self.clock = Clock(self.step)
