@@ -31,6 +31,7 @@ app.command(context_settings={"allow_extra_args": True, "ignore_unknown_options"
 app.command()(results.report)
 app.command()(results.plot)
 app.command()(results.info)
+app.command()(results.collect)
 app.command()(bench.bench)
 
 

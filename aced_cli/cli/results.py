@@ -1,5 +1,5 @@
-"""``aced report``, ``aced plot`` and ``aced info``: reading run folders into the paper's Table 3, learning
-curves, and one run at a glance."""
+"""``aced report``, ``aced plot``, ``aced info`` and ``aced collect``: reading run folders into the paper's
+Table 3, learning curves, one run at a glance, and the small files of finished runs into a results tree."""
 
 from __future__ import annotations
 
@@ -148,3 +148,40 @@ def info(run: Path = typer.Argument(..., help="a run folder")):
     for name, text in run_facts(run):
         table.add_row(name, text)
     make_console(highlight=False).print(table)
+
+
+def collect(
+    sweep: Path = typer.Argument(..., help="a sweep folder, or any folder of run folders"),
+    into: Path = typer.Argument(..., help="the results tree to copy into (e.g. results/table3)"),
+    dry_run: bool = typer.Option(False, "--dry-run", help="say what would be copied; copy nothing"),
+):
+    """Copy config.json and progress.csv of each finished run into a results tree, at the same path.
+
+    What aced report and aced plot read, without checkpoints and buffers; a finished run there is never overwritten.
+    """
+    from ..experiments.collect import collect as collect_runs
+    from ..experiments.runs import find_runs
+
+    if into.exists() and not into.is_dir():
+        raise UserError(f"{into} is a file, not a folder to copy runs into")
+    if sweep.is_dir() and into.resolve().is_relative_to(sweep.resolve()):
+        raise UserError(f"{into} is inside {sweep}: copy the runs to a folder outside it")
+    if not find_runs([sweep]):
+        raise UserError(f"no run folders (with a config.json) in {sweep}")
+    done = collect_runs(sweep, into, dry_run=dry_run)
+    verb = "would copy" if dry_run else "copied"
+    for rel in done.copied:
+        print(f"{verb} {rel} -> {into / rel}")
+    for rel in done.replaced:
+        print(f"{verb} {rel} -> {into / rel} (over an unfinished copy)")
+    counts = [
+        f"{len(done.copied) + len(done.replaced)} {'to copy' if dry_run else 'copied'}",
+        f"{len(done.present)} already there",
+    ]
+    if done.kept:
+        counts.append(f"{len(done.kept)} left as they were (see the warnings)")
+    if done.unfinished:
+        shown = ", ".join(f"{r.path} at {r.step:,} of {r.config.steps:,}" for r in done.unfinished[:3])
+        more = f" and {len(done.unfinished) - 3} more" if len(done.unfinished) > 3 else ""
+        counts.append(f"{len(done.unfinished)} not finished, not copied ({shown}{more})")
+    print(f"aced collect: {'; '.join(counts)}")

@@ -1,0 +1,90 @@
+"""``aced collect``: the small files of a sweep's finished runs, copied into a results tree to commit.
+
+A sweep folder holds each run's ``config.json`` and ``progress.csv`` beside checkpoints and a
+replay buffer of hundreds of megabytes. A results tree (this repository's ``results/``) keeps only
+the two small files, at the same relative path (``<env>/<variant>/s<seed>``), which is all that
+``aced report`` and ``aced plot`` read. ``collect`` copies them over for every finished run:
+
+- a run not yet finished stays where it is (it is counted, not copied);
+- a run already there with the same two files is left alone;
+- an unfinished or unreadable copy there (one copied by hand while the run still ran) is replaced;
+- a finished run there whose files differ is never overwritten: a warning names both folders.
+
+The same command sets up a new sweep folder from a results tree: ``aced collect results/table3
+SWEEP`` copies the finished runs in, and ``aced sweep --out SWEEP`` then counts them as finished and
+runs the rest.
+
+Each file is written atomically (``files.atomic_write``), so a collect stopped midway leaves every
+file whole and the same command finishes it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import warn
+from ..files import atomic_write
+from .runs import Run, find_runs, read_run
+
+SMALL_FILES = ("config.json", "progress.csv")
+
+
+@dataclass
+class Collected:
+    copied: list[Path]  # the runs' relative paths, copied (or, with dry_run, to be copied)
+    replaced: list[Path]  # copied over a shorter copy of the same run
+    present: list[Path]  # already there, the same files
+    kept: list[Path]  # a finished run there differs: left as it was
+    unfinished: list[Run]  # in the sweep, not finished: not copied
+
+
+def relative(run: Run, source: Path) -> Path:
+    """Where a run sits under the sweep folder ``source`` (its own name when ``source`` is the run)."""
+    if run.path.resolve() == source.resolve():
+        return Path(run.path.resolve().name)
+    return run.path.resolve().relative_to(source.resolve())
+
+
+def collect(source: str | Path, into: str | Path, dry_run: bool = False) -> Collected:
+    """Copy config.json and progress.csv of every finished run under ``source`` to the same relative
+    path under ``into`` (see the module's docstring for what is copied, left or kept)."""
+    source, into = Path(source), Path(into)
+    done = Collected([], [], [], [], [])
+    for run in find_runs([source]):
+        if not run.finished:
+            done.unfinished.append(run)
+            continue
+        rel = relative(run, source)
+        there = into / rel
+        if all((there / name).is_file() for name in SMALL_FILES):
+            if all((there / name).read_bytes() == (run.path / name).read_bytes() for name in SMALL_FILES):
+                done.present.append(rel)
+                continue
+            if _finished(there):
+                warn(
+                    f"{there} holds another finished run than {run.path} (their config.json or progress.csv "
+                    "differ): left as it is"
+                )
+                done.kept.append(rel)
+                continue
+            done.replaced.append(rel)
+        elif there.exists() and not there.is_dir():
+            warn(f"{there} is a file, not a folder: {run.path} is not copied there")
+            done.kept.append(rel)
+            continue
+        else:
+            done.copied.append(rel)
+        if not dry_run:
+            there.mkdir(parents=True, exist_ok=True)
+            for name in SMALL_FILES:
+                atomic_write(there / name, (run.path / name).read_bytes())
+    return done
+
+
+def _finished(folder: Path) -> bool:
+    """Whether the copy in ``folder`` is a finished run (an unreadable one counts as not: it is replaced)."""
+    try:
+        return read_run(folder).finished
+    except Exception:  # any damage to a copy of two small files: the finished run in the sweep replaces it
+        return False
