@@ -268,3 +268,23 @@ def test_variants_keeps_the_named_variants_and_the_baseline(table, capsys):
     assert out.err == f"aced: warning: no runs of ddpg in {table}\n"
     assert main(["report", str(table), "--variants", "ddpg"]) == 2
     assert capsys.readouterr().err == f"aced: error: no runs of ddpg in {table} (they hold dm-power-0.25, sac, td3)\n"
+
+
+def test_a_best_from_before_the_first_update_is_named(tmp_path, capsys):
+    """Ant's SAC seed 0 in results/table3: its best is the warm-up's evaluation at 5k; the note says so
+    under the best metric only, and names no run whose best came after its first update."""
+    root = tmp_path / "r"
+    # the default --learning-starts 10,000: the evaluations at 5k and 10k are of the untrained policy
+    write_run(root / "early", [(5_000, 990.0), (10_000, 980.0), (15_000, 700.0), (20_000, 900.0)], seed=0)
+    write_run(root / "late", [(5_000, 990.0), (10_000, 980.0), (15_000, 700.0), (20_000, 1_500.0)], seed=1)
+    write_run(root / "tie", [(5_000, 800.0), (10_000, 800.0), (15_000, 800.0), (20_000, 700.0)], seed=2)
+    assert main(["report", str(root), "--markdown", "--horizon", "20000"]) == 0
+    note = next(line for line in capsys.readouterr().out.splitlines() if line.startswith("- best before any update"))
+    assert "seed 0 (step 5,000, before its first update at 10,001)" in note
+    assert "seed 2 (step 5,000," in note  # a tie counts from its first evaluation
+    assert "seed 1" not in note
+    assert main(["report", str(root), "--markdown", "--horizon", "20000", "--metric", "final"]) == 0
+    assert "before any update" not in capsys.readouterr().out
+    assert main(["report", str(root), "--json", "--horizon", "20000"]) == 0
+    runs = {r["seed"]: r["best_step"] for r in json.loads(capsys.readouterr().out)["runs"]}
+    assert runs == {0: 5_000, 1: 20_000, 2: 5_000}

@@ -108,6 +108,12 @@ class RunScore:
     evaluations: int
     horizon: int
     hours: float | None = None  # wall time of the run up to its last evaluation within the horizon
+    best_step: int | None = None  # the step of the best evaluation (the first, on a tie)
+
+    @property
+    def best_untrained(self) -> bool:
+        """Its best evaluation came before the first update (within the random warm-up): the untrained policy's."""
+        return self.best_step is not None and self.best_step <= self.run.config.learning_starts
 
     @property
     def short(self) -> bool:
@@ -127,7 +133,10 @@ def score(run: Run, horizon: int, name: str) -> RunScore:
         auc = float(rets[0])
     times = [r["time"] for r in run.rows if r.get("time") is not None and int(r["step"]) == int(steps[-1])]
     hours = times[-1] / 3600.0 if times else None
-    return RunScore(run, name, float(rets.max()), float(rets[-1]), auc, int(steps[-1]), len(evals), horizon, hours)
+    best_step = int(steps[int(np.argmax(rets))])
+    return RunScore(
+        run, name, float(rets.max()), float(rets[-1]), auc, int(steps[-1]), len(evals), horizon, hours, best_step
+    )
 
 
 @dataclass

@@ -171,10 +171,29 @@ def notes(report: Report) -> list[str]:
         out.append("* a run of this cell is unfinished (still running, or stopped: aced sweep resumes it).")
     if "∅" in marks:
         out.append("∅ a run of this cell has no evaluation yet (counted in seeds, not in the figures).")
+    if report.metric == "best":
+        out += untrained_best_note(report)
     out += machine_notes(report)
     if report.groups and not any(g.label == report.baseline for g in report.groups):
         out.append(f"no '{report.baseline}' runs found: no ratios (--baseline names another variant).")
     return out
+
+
+def untrained_best_note(report: Report) -> list[str]:
+    """The runs whose best evaluation is the untrained policy's (before any update): their best says
+    what the initial policy earns, not what the run learned."""
+    early = [(g, s) for g in report.groups for s in g.scores if s.best_untrained]
+    if not early:
+        return []
+    runs = ", ".join(
+        f"{g.env} {g.label} seed {s.run.config.seed} (step {s.best_step:,}, before its first update at "
+        f"{s.run.config.learning_starts + 1:,})"
+        for g, s in early
+    )
+    return [
+        f"best before any update: {runs}. That best is the untrained policy's evaluation during the random "
+        "warm-up: the run learned nothing that did better within the horizon."
+    ]
 
 
 def machine_notes(report: Report) -> list[str]:
@@ -301,6 +320,7 @@ def to_json(report: Report) -> dict:
                 "finished": s.run.finished,
                 "evaluated_to": s.reached,
                 "best": s.best,
+                "best_step": s.best_step,
                 "final": s.final,
                 "auc": s.auc,
                 "hours": s.hours,
