@@ -16,6 +16,12 @@ def bench(
     updates: int = typer.Option(20, help="updates timed per variant and round (5 rounds, median)"),
     memory: bool = typer.Option(True, "--memory/--no-memory", help="also measure the peak RSS of a run"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object instead of a table"),
+    blas_kernels: bool = typer.Option(
+        False,
+        "--blas-kernels",
+        help="instead: time the default update's matmuls under each of OpenBLAS's x86-64 kernels "
+        "(OPENBLAS_CORETYPE), one process each, and say which to use",
+    ),
 ):
     """Measure speed in one sitting: updates/s per variant, training-loop steps/s, the matmul ceiling, memory.
 
@@ -32,6 +38,18 @@ def bench(
             raise UserError(f"{flag} must be from 1 to {most:,} (one sitting of minutes, not hours), got {value:,}")
     threads = cap_threads(threads)
     err = console(stderr=True)
+    say = None if as_json else (lambda label: err.print(f"measuring {label} ...", highlight=False))
+    if blas_kernels:
+        from ..experiments import blas_kernels as kernel_choice
+
+        with mujoco_gl_errors():
+            found = kernel_choice.compare(env, threads=threads, progress=say)
+        if as_json:
+            print(json.dumps({**found, "advice": kernel_choice.advice(found)}, indent=2))
+        else:
+            console().print(kernel_choice.table(found))
+            console().print(kernel_choice.advice(found), highlight=False, markup=False)
+        return
     with mujoco_gl_errors():
         results = benchmark.run(
             env,
@@ -39,7 +57,7 @@ def bench(
             threads=threads,
             updates=updates,
             memory=memory,
-            progress=None if as_json else lambda label: err.print(f"measuring {label} ...", highlight=False),
+            progress=say,
         )
     if as_json:
         print(json.dumps(results, indent=2))
