@@ -51,9 +51,12 @@ def _child(name: str | None, threads: int, obs_dim: int, act_dim: int, repeats: 
         "print(json.dumps(probe(*map(int, sys.argv[1:]))))"
     )
     args = [sys.executable, "-c", code, str(obs_dim), str(act_dim), str(repeats)]
-    proc = subprocess.run(args, env=env, capture_output=True, text=True, timeout=600)
+    try:
+        proc = subprocess.run(args, env=env, capture_output=True, text=True, timeout=600)
+    except subprocess.TimeoutExpired:
+        return {"error": "no result within 10 minutes"}
     if proc.returncode < 0:
-        sig = signal.Signals(-proc.returncode).name
+        sig = signal.Signals(-proc.returncode).name if -proc.returncode in signal.valid_signals() else "a signal"
         why = "an instruction this CPU lacks" if sig == "SIGILL" else "killed"
         return {"error": f"stopped by {sig} ({why})"}
     if proc.returncode != 0:

@@ -33,7 +33,7 @@ SMALL_FILES = ("config.json", "progress.csv")
 @dataclass
 class Collected:
     copied: list[Path]  # the runs' relative paths, copied (or, with dry_run, to be copied)
-    replaced: list[Path]  # copied over a shorter copy of the same run
+    replaced: list[Path]  # copied over an unfinished or unreadable copy
     present: list[Path]  # already there, the same files
     kept: list[Path]  # a finished run there differs: left as it was
     unfinished: list[Run]  # in the sweep, not finished: not copied
@@ -41,9 +41,9 @@ class Collected:
 
 def relative(run: Run, source: Path) -> Path:
     """Where a run sits under the sweep folder ``source`` (its own name when ``source`` is the run)."""
-    if run.path.resolve() == source.resolve():
-        return Path(run.path.resolve().name)
-    return run.path.resolve().relative_to(source.resolve())
+    if run.path == source:
+        return Path(source.resolve().name)
+    return run.path.relative_to(source)  # find_runs names each folder by the path it was found under
 
 
 def collect(source: str | Path, into: str | Path, dry_run: bool = False) -> Collected:
