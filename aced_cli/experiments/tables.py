@@ -50,7 +50,7 @@ def machines(report: Report) -> list[str]:
     return list(seen)
 
 
-def _hours(report: Report, g, known: list[str]) -> str:
+def _hours(g, known: list[str]) -> str:
     """A cell's mean hours, and where the report's runs ran on several machines, the numbers of its own
     ("0.93 [1,2]": the notes list them)."""
     mean = g.stats("hours")[0]
@@ -77,7 +77,7 @@ def group_rows(report: Report) -> list[list[str]]:
                 _ms(*g.stats("final")[:2]),
                 _ms(*g.stats("auc")[:2]),
                 f"{reached:,}",
-                _hours(report, g, known),
+                _hours(g, known),
                 g.marks,
             ]
         )
