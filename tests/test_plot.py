@@ -142,6 +142,16 @@ def test_sparkline_by_hand():
     assert len(sparkline(range(100), width=10)) == 10
 
 
+def test_envs_picks_the_panels(tmp_path, capsys):
+    root = _two_envs(tmp_path / "runs")
+    assert main(["plot", str(root), "--envs", "HalfCheetah-v4"]) == 0
+    out = capsys.readouterr().out
+    assert "HalfCheetah-v4: evaluation return" in out and "Hopper-v4" not in out
+    assert main(["plot", str(root), "--envs", "Ant-v4"]) == 2
+    err = capsys.readouterr().err
+    assert err == f"aced: error: no runs of Ant-v4 in {root} (they hold HalfCheetah-v4, Hopper-v4)\n"
+
+
 def test_variants_picks_the_curves_by_name_or_group(tmp_path, capsys):
     root = _two_envs(tmp_path / "runs")
     write_run(root / "t0", [(100, 7.0), (200, 12.0)], env="Hopper-v4", seed=0, algo="td3")

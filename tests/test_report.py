@@ -192,10 +192,12 @@ def test_the_committed_spread_runs_are_the_preset_finished_at_200k():
     runs = find_runs([results / "spread", results / "table3"])
     assert {r.config.steps for r in runs} == {200_000}
     report = rp.build(runs, horizon=200_000)
-    spread = [g for g in report.groups if g.label == "dm-spread"]
-    assert sorted(g.env for g in spread) == ["HalfCheetah-v4", "Hopper-v4"]
-    # the cells beside the spread runs (results/table3 grows by more tasks and variants as runs land)
+    # Hopper's and HalfCheetah's (Walker2d's, issue 20, land as they finish)
     tasks, variants = ("HalfCheetah-v4", "Hopper-v4"), ("dm-power-0.25", "sac")
+    spread = [g for g in report.groups if g.label == "dm-spread" and g.env in tasks]
+    assert sorted(g.env for g in spread) == ["HalfCheetah-v4", "Hopper-v4"]
+    assert {g.env for g in report.groups if g.label == "dm-spread"} <= {*tasks, "Walker2d-v4"}
+    # the cells beside the spread runs (results/table3 grows by more tasks and variants as runs land)
     beside = [g for g in report.groups if g.env in tasks and g.label in variants]
     assert len(beside) == 4 and all(len(g.scores) == 3 and g.marks == "" for g in beside + spread)
     assert round(report.ratios[("dm-spread", "Hopper-v4")][0]) == 104  # docs/reproduction.md
@@ -268,6 +270,27 @@ def test_variants_keeps_the_named_variants_and_the_baseline(table, capsys):
     assert out.err == f"aced: warning: no runs of ddpg in {table}\n"
     assert main(["report", str(table), "--variants", "ddpg"]) == 2
     assert capsys.readouterr().err == f"aced: error: no runs of ddpg in {table} (they hold dm-power-0.25, sac, td3)\n"
+
+
+def test_envs_keeps_the_named_tasks_and_their_average(table, capsys):
+    assert main(["report", str(table), "--horizon", "300", "--json"]) == 0
+    whole = json.loads(capsys.readouterr().out)
+    assert {c["env"] for c in whole["groups"]} == {"Hopper-v4", "HalfCheetah-v4"}
+    assert main(["report", str(table), "--horizon", "300", "--envs", "Hopper-v4,Humanoid-v4", "--json"]) == 0
+    out = capsys.readouterr()
+    kept = json.loads(out.out)
+    assert {(c["env"], c["variant"]) for c in kept["groups"]} == {("Hopper-v4", "dm-power-0.25"), ("Hopper-v4", "sac")}
+    # the bests: ACED 30 and 70, SAC 60 and 40; the average is over Hopper alone
+    assert kept["averages"]["dm-power-0.25"]["envs"] == ["Hopper-v4"]
+    assert kept["averages"]["dm-power-0.25"]["pct"] == pytest.approx(100.0)
+    assert kept["averages"]["dm-power-0.25"]["paper_pct"] == pytest.approx(113.4)
+    assert out.err == f"aced: warning: no runs of Humanoid-v4 in {table}\n"
+    assert main(["report", str(table), "--envs", "hopper"]) == 2
+    assert capsys.readouterr().err == (
+        f"aced: error: no runs of hopper in {table} (they hold HalfCheetah-v4, Hopper-v4)\n"
+    )
+    assert main(["report", str(table), "--envs", " , "]) == 2
+    assert capsys.readouterr().err == "aced: error: --envs ' , ' names no env\n"
 
 
 def test_a_best_from_before_the_first_update_is_named(tmp_path, capsys):

@@ -25,6 +25,7 @@ def report(
     variants: str = typer.Option(
         "", help="only these variants (and the baseline): comma-separated names or groups (figure2, table3)"
     ),
+    envs: str = typer.Option("", help="only these envs: comma-separated Gymnasium env ids"),
 ):
     """The paper's Table 3 from run folders: per env and variant, mean ± std over seeds, ratios to SAC."""
     import numpy as np
@@ -44,6 +45,8 @@ def report(
     found = find_runs(dirs)
     if not found:
         raise UserError(f"no run folders (with a config.json) in {', '.join(map(str, dirs))}")
+    if envs:
+        found = select_envs(found, envs, dirs)
     with np.errstate(all="ignore"):  # returns beyond float range give inf or nan figures, not numpy's warnings
         select = (lambda grouped: select_variants(grouped, variants, dirs)) if variants else None
         result = rp.build(
@@ -77,6 +80,7 @@ def plot(
     variants: str = typer.Option(
         "", help="only these variants: comma-separated names or groups (figure2: ACED, SAC, TD3, DDPG)"
     ),
+    envs: str = typer.Option("", help="only these envs (one panel each): comma-separated Gymnasium env ids"),
 ):
     """Learning curves: one panel per env, the mean over seeds of each variant with a band."""
     from rich.console import Console
@@ -96,6 +100,8 @@ def plot(
     found = find_runs(dirs)
     if not found:
         raise UserError(f"no run folders (with a config.json) in {', '.join(map(str, dirs))}")
+    if envs:
+        found = select_envs(found, envs, dirs)
     grouped, _ = group_runs(found, known_variants_near(dirs))
     # the legend and the colours in the order of --variants (figure2: ACED, SAC, TD3, DDPG), else by name
     if variants:
@@ -129,6 +135,24 @@ def select_variants(grouped: dict, text: str, dirs: list[Path]) -> dict:
     where = ", ".join(map(str, dirs))
     if not kept:
         present = ", ".join(sorted({label for _, label in grouped}))
+        raise UserError(f"no runs of {', '.join(names)} in {where} (they hold {present})")
+    if missing:
+        warn(f"no runs of {', '.join(missing)} in {where}")
+    return kept
+
+
+def select_envs(found: list, text: str, dirs: list[Path]) -> list:
+    """The runs of the envs ``text`` names; an env with no runs is a warning, none at all one sentence."""
+    from ..errors import warn
+
+    names = list(dict.fromkeys(e.strip() for e in text.split(",") if e.strip()))
+    if not names:
+        raise UserError(f"--envs '{text}' names no env")
+    kept = [r for r in found if r.config.env in names]
+    missing = [e for e in names if not any(r.config.env == e for r in kept)]
+    where = ", ".join(map(str, dirs))
+    if not kept:
+        present = ", ".join(sorted({r.config.env for r in found}))
         raise UserError(f"no runs of {', '.join(names)} in {where} (they hold {present})")
     if missing:
         warn(f"no runs of {', '.join(missing)} in {where}")
