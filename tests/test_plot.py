@@ -1,5 +1,6 @@
 """aced plot and aced info: curves against hand-computed means, a PNG read back, the terminal view."""
 
+import importlib.util
 import subprocess
 import sys
 
@@ -147,6 +148,13 @@ def test_envs_picks_the_panels(tmp_path, capsys):
     assert main(["plot", str(root), "--envs", "HalfCheetah-v4"]) == 0
     out = capsys.readouterr().out
     assert "HalfCheetah-v4: evaluation return" in out and "Hopper-v4" not in out
+    if importlib.util.find_spec("matplotlib") is not None:
+        from matplotlib.image import imread
+
+        png = tmp_path / "one.png"
+        assert main(["plot", str(root), "--envs", "HalfCheetah-v4", "--out", str(png)]) == 0
+        assert capsys.readouterr().out == f"plot: {png} (1 panel, 1 curve)\n"
+        assert imread(png).shape[:2] == (360, 460)  # one panel of 4.6 x 3.6 inches at 100 dpi
     assert main(["plot", str(root), "--envs", "Ant-v4"]) == 2
     err = capsys.readouterr().err
     assert err == f"aced: error: no runs of Ant-v4 in {root} (they hold HalfCheetah-v4, Hopper-v4)\n"

@@ -119,7 +119,8 @@ def plot(
             for panel in pl.text_panels(drawn, metric=metric, x=x):
                 Console().print(panel)
             raise UserError("--out needs matplotlib: pip install 'aced-cli[plot]' (the curves are above)") from None
-        print(f"plot: {out} ({len({c.env for c in drawn})} panels, {len(drawn)} curves)")
+        panels, curves = len({c.env for c in drawn}), len(drawn)
+        print(f"plot: {out} ({panels} panel{'s' * (panels != 1)}, {curves} curve{'s' * (curves != 1)})")
         return
     for panel in pl.text_panels(drawn, metric=metric, x=x):
         Console().print(panel)
