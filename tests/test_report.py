@@ -184,23 +184,23 @@ def test_the_committed_table3_runs_read_as_they_were_written(tmp_path):
 
 
 def test_the_committed_spread_runs_are_the_preset_finished_at_200k():
-    """results/spread: 100k runs resumed to 200k, whose config.json says so (what a resume now
-    writes); no cell is short or unfinished, and the docs' ratios regenerate from them."""
+    """results/spread: Hopper's and HalfCheetah's 100k runs resumed to 200k, whose config.json says
+    so (what a resume now writes), and Walker2d's 200k runs; no cell is short or unfinished, and the
+    docs' ratios regenerate from them."""
     results = Path(__file__).resolve().parents[1] / "results"
     if not (results / "spread").is_dir() or not (results / "table3").is_dir():
         pytest.skip("no results/spread or results/table3 in this checkout")
     runs = find_runs([results / "spread", results / "table3"])
     assert {r.config.steps for r in runs} == {200_000}
     report = rp.build(runs, horizon=200_000)
-    # Hopper's and HalfCheetah's (Walker2d's, issue 20, land as they finish)
-    tasks, variants = ("HalfCheetah-v4", "Hopper-v4"), ("dm-power-0.25", "sac")
-    spread = [g for g in report.groups if g.label == "dm-spread" and g.env in tasks]
-    assert sorted(g.env for g in spread) == ["HalfCheetah-v4", "Hopper-v4"]
-    assert {g.env for g in report.groups if g.label == "dm-spread"} <= {*tasks, "Walker2d-v4"}
+    tasks, variants = ("HalfCheetah-v4", "Hopper-v4", "Walker2d-v4"), ("dm-power-0.25", "sac")
+    spread = [g for g in report.groups if g.label == "dm-spread"]
+    assert sorted(g.env for g in spread) == list(tasks)
     # the cells beside the spread runs (results/table3 grows by more tasks and variants as runs land)
     beside = [g for g in report.groups if g.env in tasks and g.label in variants]
-    assert len(beside) == 4 and all(len(g.scores) == 3 and g.marks == "" for g in beside + spread)
+    assert len(beside) == 6 and all(len(g.scores) == 3 and g.marks == "" for g in beside + spread)
     assert round(report.ratios[("dm-spread", "Hopper-v4")][0]) == 104  # docs/reproduction.md
+    assert round(report.ratios[("dm-spread", "Walker2d-v4")][0]) == 66
     assert round(report.ratios[("dm-power-0.25", "Hopper-v4")][0]) == 60
 
 
