@@ -138,6 +138,14 @@ def test_markdown_csv_and_json_carry_the_same_figures(table, capsys, monkeypatch
     # the paper's figures are at 200k steps: a shorter horizon says so in the header and the notes
     assert "Hopper-v4: ours / paper at 200k" in md
     assert "the paper's ratios are at 200,000 steps, ours at 300" in md
+    # another metric than the paper's: the header and the notes say which is which
+    assert main(["report", str(table), "--horizon", "300", "--metric", "auc", "--markdown"]) == 0
+    md = capsys.readouterr().out
+    assert "Hopper-v4: ours (auc) / paper (best) at 200k" in md and "ours / paper" not in md
+    assert (
+        "the paper's ratios are of the best return, ours of the area under the curve; at 200,000 steps, ours at 300"
+        in md
+    )
 
     monkeypatch.setenv("COLUMNS", "300")  # a wide terminal: no wrapped cells
     assert main(["report", str(table), "--horizon", "300", "--metric", "final", "--runs"]) == 0

@@ -120,9 +120,15 @@ def table3_rows(report: Report) -> list[list[str]]:
     return rows
 
 
+_METRIC_WORDS = {"final": "last evaluation", "auc": "area under the curve"}
+
+
 def table3_header(report: Report) -> list[str]:
-    paper = "paper" if report.horizon == PAPER_HORIZON else f"paper at {PAPER_HORIZON // 1000}k"
-    return ["variant"] + [f"{e}: ours / {paper}" for e in report.envs] + [f"average: ours / {paper}"]
+    """Says where our cells measure what the paper's do not: another metric, another horizon."""
+    ours, paper = ("ours", "paper") if report.metric == "best" else (f"ours ({report.metric})", "paper (best)")
+    if report.horizon != PAPER_HORIZON:
+        paper += f" at {PAPER_HORIZON // 1000}k"
+    return ["variant"] + [f"{e}: {ours} / {paper}" for e in report.envs] + [f"average: {ours} / {paper}"]
 
 
 def notes(report: Report) -> list[str]:
@@ -150,11 +156,13 @@ def notes(report: Report) -> list[str]:
             f"{', '.join(foreign)}: not a task of the paper's Table 3, so no paper figure"
             + (" and not in the averages." if tasks else ".")
         )
+    differ = []
+    if report.metric != "best":
+        differ.append(f"of the best return, ours of the {_METRIC_WORDS[report.metric]}")
     if report.horizon != PAPER_HORIZON:
-        out.append(
-            f"the paper's ratios are at {PAPER_HORIZON:,} steps, ours at {report.horizon:,}: "
-            "a yardstick, not the same measurement."
-        )
+        differ.append(f"at {PAPER_HORIZON:,} steps, ours at {report.horizon:,}")
+    if differ and report.baseline == PAPER_BASELINE:
+        out.append(f"the paper's ratios are {'; '.join(differ)}: a yardstick, not the same measurement.")
     if report.shared:
         from ..training.config import flag_of
         from .variants import format_value
