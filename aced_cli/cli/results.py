@@ -128,36 +128,34 @@ def plot(
 
 def select_variants(grouped: dict, text: str, dirs: list[Path]) -> dict:
     """The groups of the variants ``text`` names; a name with no runs is a warning, none at all one sentence."""
-    from ..errors import warn
     from ..experiments.variants import of_variants, variant_names
 
     names = variant_names(text)
     kept, missing = of_variants(grouped, names)
-    where = ", ".join(map(str, dirs))
-    if not kept:
-        present = ", ".join(sorted({label for _, label in grouped}))
-        raise UserError(f"no runs of {', '.join(names)} in {where} (they hold {present})")
-    if missing:
-        warn(f"no runs of {', '.join(missing)} in {where}")
+    _say_what_is_missing(names, missing, bool(kept), {label for _, label in grouped}, dirs)
     return kept
 
 
 def select_envs(found: list, text: str, dirs: list[Path]) -> list:
     """The runs of the envs ``text`` names; an env with no runs is a warning, none at all one sentence."""
-    from ..errors import warn
-
     names = list(dict.fromkeys(e.strip() for e in text.split(",") if e.strip()))
     if not names:
         raise UserError(f"--envs '{text}' names no env")
     kept = [r for r in found if r.config.env in names]
     missing = [e for e in names if not any(r.config.env == e for r in kept)]
+    _say_what_is_missing(names, missing, bool(kept), {r.config.env for r in found}, dirs)
+    return kept
+
+
+def _say_what_is_missing(names: list[str], missing: list[str], any_kept: bool, present: set, dirs: list[Path]):
+    """--variants and --envs alike: nothing kept is one sentence naming what is there; some names missing, a warning."""
+    from ..errors import warn
+
     where = ", ".join(map(str, dirs))
-    if not kept:
-        present = ", ".join(sorted({r.config.env for r in found}))
-        raise UserError(f"no runs of {', '.join(names)} in {where} (they hold {present})")
+    if not any_kept:
+        raise UserError(f"no runs of {', '.join(names)} in {where} (they hold {', '.join(sorted(present))})")
     if missing:
         warn(f"no runs of {', '.join(missing)} in {where}")
-    return kept
 
 
 def info(run: Path = typer.Argument(..., help="a run folder")):
