@@ -252,3 +252,29 @@ def test_the_rate_and_eta_come_from_the_steps_runs_report(tmp_path, monkeypatch)
     # 500 steps in 100 s; 2,000 - 700 steps to go
     assert (t.rate, t.eta_s, t.running, t.queued) == (5.0, 260.0, 1, 1)
     assert "700/2,000 steps  5 steps/s  ETA 0:04:20" in status.status_line(t)
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--variants", 'x=--n "4'], "cannot read the flags in variant 'x' (--n \"4): a quote is not closed"),
+        (["--variants", "x=--n 4\\"], "cannot read the flags in variant 'x' (--n 4\\): it ends in a backslash"),
+        (["--variants", "x=--n 4 --n 5"], "--n in variant 'x' is given twice; give it once"),
+        (["--variants", "x=--joint --joint"], "--joint in variant 'x' is given twice; give it once"),
+        (["--steps", "700", "--steps", "800"], "--steps in the options for every run is given twice; give it once"),
+        (["--variants", "x=--threads 2"], "--threads in variant 'x': the sweep sets it (use aced sweep --threads)"),
+        (["--variants", "x=--out elsewhere"], "--out in variant 'x': the sweep sets it (use aced sweep --out)"),
+        (["--variants", ".=--n 4"], "variant name '.' names this folder, not a folder of its own: start it with"),
+        (["--variants", "..=--n 4"], "variant name '..' names the folder above, not a folder of its own"),
+        (["--variants", "-x=--n 4"], "variant name '-x' must start with a letter or a digit, not '-'"),
+        (["--variants", "a b=--n 4"], "variant name 'a b' holds ' ': a name is letters, digits and . _ + -"),
+        (["--variants", "=--n 4"], "an inline variant needs a name before '=': NAME='--flag value ...'"),
+    ],
+)
+def test_an_inline_variant_or_flag_not_run_as_written_is_one_sentence(args, message, tmp_path, capsys):
+    """Refused, not a traceback (an unclosed quote), a value dropped (a flag given twice) or one the
+    sweep overrides (--threads, which every run gets from aced sweep --threads)."""
+    assert main(["sweep", "--envs", "Pendulum-v1", "--out", str(tmp_path / "sw"), "--dry-run", *args]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"aced: error: {message}") and err.count("\n") == 1
+    assert not (tmp_path / "sw").exists()

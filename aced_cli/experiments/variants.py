@@ -90,8 +90,17 @@ GROUPS = {
     "figure2": ("dm-power-0.25", "sac", "td3", "ddpg"),
 }
 
-# the grid sets these itself; the rest of a run's settings may be given as train flags
-GRID_FIELDS = ("env", "seed")
+# the aced train options the sweep sets itself in every run's command, and what to use instead; the rest
+# of a run's settings may be given as train flags
+SWEEP_SETS = {
+    "env": "use aced sweep --envs",
+    "seed": "use aced sweep --seeds",
+    "threads": "use aced sweep --threads",
+    "out": "use aced sweep --out",
+    "resume": "running the same aced sweep again resumes its runs",
+    "force": "running the same aced sweep again resumes its runs",
+}
+GRID_FIELDS = ("env", "seed", "threads")  # the settings among them
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+-]*$")
 
 
@@ -113,25 +122,32 @@ def as_flags(settings: dict) -> list[str]:
 
 def parse_train_flags(args: list[str] | str, where: str = "") -> dict:
     """``["--phi", "log", "--n=32"]`` (or one string) as settings ``{"phi": "log", "n_samples": 32}``,
-    each value read by ``parse_setting`` as ``aced train`` reads it."""
+    each value read by ``parse_setting`` as ``aced train`` reads it. A flag given twice is refused rather
+    than read as its last value."""
+    at = f" in {where}" if where else ""
     if isinstance(args, str):
-        args = shlex.split(args)
+        try:
+            args = shlex.split(args)
+        except ValueError as exc:  # shlex: "No closing quotation", "No escaped character"
+            why = "a quote is not closed" if "quotation" in str(exc) else "it ends in a backslash that escapes nothing"
+            raise VariantError(f"cannot read the flags{at} ({args}): {why}") from None
     names = {flag_of(f.name)[2:]: f.name for f in dataclasses.fields(TrainConfig)}
     known = [flag for flag, name in names.items() if name not in GRID_FIELDS]
     settings, i = {}, 0
-    at = f" in {where}" if where else ""
     while i < len(args):
         arg = args[i]
         if not arg.startswith("--"):
             raise VariantError(f"expected an aced train option such as --phi{at}, got '{arg}'")
         flag, eq, value = arg[2:].partition("=")
+        if flag in SWEEP_SETS:
+            raise VariantError(f"--{flag}{at}: the sweep sets it ({SWEEP_SETS[flag]})")
         name = names.get(flag)
-        if name in GRID_FIELDS:
-            raise VariantError(f"--{flag}{at}: the sweep sets it (use --envs and --seeds)")
         if name is None:
             close = difflib.get_close_matches(flag, known, n=1)
             hint = f" (did you mean --{close[0]}?)" if close else ""
             raise VariantError(f"unknown aced train option --{flag}{at}{hint}")
+        if name in settings:
+            raise VariantError(f"--{flag}{at} is given twice; give it once")
         if is_switch(name):  # such as --joint
             if eq:
                 raise VariantError(f"--{flag}{at} is a switch and takes no value")
@@ -165,8 +181,7 @@ def parse_variants(texts: list[str]) -> list[Variant]:
         name, eq, flags = text.partition("=")
         if eq:
             name = name.strip()
-            if not _NAME.match(name):
-                raise VariantError(f"variant name '{name}' must be letters, digits and . _ + - (it names a folder)")
+            check_name(name)
             settings = parse_train_flags(flags, where=f"variant '{name}'")
             if name in PRESETS and settings == PRESETS[name].overrides:
                 add(PRESETS[name])  # the preset written out, as a sweep's command from before it was one
@@ -192,6 +207,25 @@ def parse_variants(texts: list[str]) -> list[Variant]:
     if not out:
         raise VariantError("no variants given")
     return list(out.values())
+
+
+def check_name(name: str) -> None:
+    """Refuse an inline variant's name that cannot name its runs' folder, saying what is wrong with it."""
+    if _NAME.match(name):
+        return
+    if not name:
+        raise VariantError("an inline variant needs a name before '=': NAME='--flag value ...'")
+    if name in (".", ".."):
+        folder = "this folder" if name == "." else "the folder above"
+        raise VariantError(
+            f"variant name '{name}' names {folder}, not a folder of its own: start it with a letter or a digit"
+        )
+    bad = next((c for c in name if not re.match(r"[A-Za-z0-9_.+-]", c)), None)
+    if bad is not None:
+        raise VariantError(
+            f"variant name '{name}' holds '{bad}': a name is letters, digits and . _ + - (it names a folder)"
+        )
+    raise VariantError(f"variant name '{name}' must start with a letter or a digit, not '{name[0]}'")
 
 
 def members(item: str) -> tuple[str, ...]:
