@@ -6,6 +6,7 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import ACED_COLUMNS
 from test_report import SAC, write_run
 
 from aced_cli.cli import main
@@ -184,4 +185,45 @@ def test_variants_picks_the_curves_by_name_or_group(tmp_path, capsys):
     assert main(["plot", str(root), "--variants", "ddpg"]) == 2
     assert capsys.readouterr().err == (
         f"aced: error: no runs of ddpg in {root} (they hold dm-power-0.25, nf, sac, td3)\n"
+    )
+
+
+def test_an_empty_selection_is_refused_not_read_as_every_one(tmp_path, capsys):
+    root = _two_envs(tmp_path / "runs")
+    for args, message in (
+        (["--envs", ""], "--envs '' names no env"),
+        (["--variants", ""], "--variants '' names no variant"),
+    ):
+        assert main(["plot", str(root), *args]) == 2
+        out = capsys.readouterr()
+        assert out.err == f"aced: error: {message}\n" and out.out == ""
+
+
+def test_a_metric_the_runs_algorithm_never_logs_is_said_so_not_awaited(tmp_path, capsys, monkeypatch):
+    """A real TD3 run's progress.csv has no alpha column: not "no value yet" but why there never is one."""
+    import csv
+
+    import aced_cli
+
+    monkeypatch.setenv("ACED_NUMBA", "0")
+    monkeypatch.setenv("COLUMNS", "200")  # the terminal panel whole, whatever the terminal
+    tiny = dict(steps=400, learning_starts=200, eval_every=200, eval_episodes=1, hidden=(16, 16), batch_size=32)
+    aced_cli.train(env="Pendulum-v1", algo="td3", out=tmp_path / "runs" / "td3", quiet=True, **tiny)
+    assert "alpha" not in (tmp_path / "runs" / "td3" / "progress.csv").read_text().splitlines()[0]
+    assert main(["plot", str(tmp_path / "runs"), "--metric", "alpha"]) == 2
+    assert capsys.readouterr().err == (
+        "aced: error: --metric alpha: td3 runs never log 'alpha' (only --algo aced runs do)\n"
+    )
+    # beside an ACED run that logs it: its curve is drawn, and the td3 run's absence is said
+    aced = write_run(tmp_path / "runs" / "aced", [], env="Pendulum-v1")
+    with open(aced / "progress.csv", "a", newline="") as f:
+        csv.DictWriter(f, fieldnames=ACED_COLUMNS).writerows(
+            {"step": s, "time": s / 100, "eval_return_mean": -1e3, "alpha": 0.2} for s in (200, 400)
+        )
+    assert main(["plot", str(tmp_path / "runs"), "--metric", "alpha"]) == 0
+    out = capsys.readouterr()
+    assert "Pendulum-v1: alpha" in out.out and "dm-power-0.25 (1 seed)" in out.out
+    assert out.err == (
+        "aced: warning: --metric alpha: td3 runs never log 'alpha' (only --algo aced runs do); "
+        "their curves are not drawn\n"
     )

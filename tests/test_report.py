@@ -376,3 +376,30 @@ def test_a_best_from_before_the_first_update_is_named(tmp_path, capsys):
     assert main(["report", str(root), "--json", "--horizon", "20000"]) == 0
     runs = {r["seed"]: r["best_step"] for r in json.loads(capsys.readouterr().out)["runs"]}
     assert runs == {0: 5_000, 1: 20_000, 2: 5_000}
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--envs", ""], "--envs '' names no env"),
+        (["--variants", ""], "--variants '' names no variant"),
+        (["--baseline", "td3"], "no runs of td3 in {table} (they hold dm-power-0.25, sac)"),
+        (
+            ["--baseline", "sac-typo", "--variants", "sac"],
+            "no runs of sac-typo in {table} (they hold dm-power-0.25, sac)",
+        ),
+    ],
+)
+def test_a_selection_naming_nothing_is_one_sentence(args, message, table, capsys):
+    """An empty --envs or --variants is refused as ',,,' is, not read as every one; a --baseline given
+    with no runs is refused as a --variants naming none is (the default baseline absent is a note)."""
+    assert main(["report", str(table), "--horizon", "300", *args]) == 2
+    out = capsys.readouterr()
+    assert out.err == f"aced: error: {message.format(table=table)}\n" and out.out == ""
+
+
+def test_the_default_baseline_absent_is_a_note_not_an_error(tmp_path, capsys):
+    root = tmp_path / "r"
+    write_run(root / "t0", [(100, 20.0), (200, 30.0)], env="Hopper-v4", seed=0, algo="td3")
+    assert main(["report", str(root), "--horizon", "200", "--markdown"]) == 0
+    assert "no 'sac' runs found: no ratios (--baseline names another variant)." in capsys.readouterr().out

@@ -24,10 +24,10 @@ def report(
     as_csv: bool = typer.Option(False, "--csv", help="print one CSV row per env and variant"),
     as_json: bool = typer.Option(False, "--json", help="print one JSON object (cells, ratios and every run)"),
     runs: bool = typer.Option(False, "--runs", help="also list every run"),
-    variants: str = typer.Option(
-        "", help="only these variants (and the baseline): comma-separated names or groups (figure2, table3)"
+    variants: Optional[str] = typer.Option(
+        None, help="only these variants (and the baseline): comma-separated names or groups (figure2, table3)"
     ),
-    envs: str = typer.Option("", help="only these envs: comma-separated Gymnasium env ids"),
+    envs: Optional[str] = typer.Option(None, help="only these envs: comma-separated Gymnasium env ids"),
     aggregate: bool = typer.Option(
         False,
         "--aggregate",
@@ -65,14 +65,21 @@ def report(
     found = find_runs(dirs)
     if not found:
         raise UserError(f"no run folders (with a config.json) in {', '.join(map(str, dirs))}")
-    if envs:
+    if envs is not None:  # --envs '' names no env: refused, not read as every env
         found = select_envs(found, envs, dirs)
+    present: set = set()  # the variants the runs hold, before --variants keeps some
+
+    def select(grouped):
+        present.update(label for _, label in grouped)
+        return grouped if variants is None else select_variants(grouped, variants, dirs)
+
     with np.errstate(all="ignore"):  # returns beyond float range give inf or nan figures, not numpy's warnings
-        select = (lambda grouped: select_variants(grouped, variants, dirs)) if variants else None
         result = rp.build(
             found, horizon=horizon, metric=metric, baseline=baseline, known=known_variants_near(dirs), select=select
         )
-        across = ag.aggregate(result, reps=reps) if aggregate else None
+        across = ag.aggregate(result, reps=reps) if aggregate else None  # which refuses a baseline with no runs
+        if on_command_line(ctx, "baseline") and baseline not in present:  # named as --variants names: one rule
+            _say_what_is_missing([baseline], [baseline], False, present, dirs)
         if as_json:
             print(json.dumps(tables.to_json(result, across), indent=2))
         elif as_csv:
@@ -99,10 +106,12 @@ def plot(
     x: str = typer.Option("steps", "--x", help="x axis: steps (environment steps) or time (wall time)"),
     ci: bool = typer.Option(False, "--ci", help="band: 95% t interval of the mean instead of the std over seeds"),
     title: str = typer.Option("", help="title of the figure"),
-    variants: str = typer.Option(
-        "", help="only these variants: comma-separated names or groups (figure2: ACED, SAC, TD3, DDPG)"
+    variants: Optional[str] = typer.Option(
+        None, help="only these variants: comma-separated names or groups (figure2: ACED, SAC, TD3, DDPG)"
     ),
-    envs: str = typer.Option("", help="only these envs (one panel each): comma-separated Gymnasium env ids"),
+    envs: Optional[str] = typer.Option(
+        None, help="only these envs (one panel each): comma-separated Gymnasium env ids"
+    ),
     profile: bool = typer.Option(
         False,
         "--profile",
@@ -116,6 +125,7 @@ def plot(
     """Learning curves: one panel per env, the mean over seeds of each variant with a band."""
     from rich.console import Console
 
+    from ..errors import warn
     from ..experiments import plot as pl
     from ..experiments.grid import known_variants_near
     from ..experiments.report import group_runs
@@ -140,18 +150,30 @@ def plot(
     found = find_runs(dirs)
     if not found:
         raise UserError(f"no run folders (with a config.json) in {', '.join(map(str, dirs))}")
-    if envs:
+    if envs is not None:  # --envs '' names no env: refused, not read as every env
         found = select_envs(found, envs, dirs)
     grouped, _ = group_runs(found, known_variants_near(dirs))
     # the legend and the colours in the order of --variants (figure2: ACED, SAC, TD3, DDPG), else by name
-    if variants:
+    if variants is not None:  # --variants '' names no variant: refused, not read as every variant
         grouped = select_variants(grouped, variants, dirs)
     else:
         grouped = dict(sorted(grouped.items(), key=lambda item: item[0][1]))
     band = "ci" if ci else "std"
+    # runs whose algorithm never logs the metric (TD3 has no alpha) have no curve of it, ever: say so, not "yet"
+    logs, column = pl.logged_by(metric), pl.METRICS[metric][0]
+    algos = {r.config.algo for runs in grouped.values() for r in runs}
+    never = sorted(algos - set(logs))
+    if never:
+        why = (
+            f"--metric {metric}: {' and '.join(never)} runs never log '{column}' "
+            f"(only --algo {' and '.join(logs)} runs do)"
+        )
+        if algos.isdisjoint(logs):
+            raise UserError(why)
+        warn(f"{why}; their curves are not drawn")
     drawn = pl.curves(grouped, metric, x, band)
     if not drawn:
-        raise UserError(f"no run has a '{pl.METRICS[metric][0]}' value in its progress.csv yet")
+        raise UserError(f"no run has a '{column}' value in its progress.csv yet")
     if out is not None:
         try:
             pl.save_png(drawn, out, metric, x, band, title)
@@ -166,7 +188,9 @@ def plot(
         Console().print(panel)
 
 
-def _profile(dirs, out, title: str, variants: str, envs: str, baseline: str, horizon: int, reps: int) -> None:
+def _profile(
+    dirs, out, title: str, variants: str | None, envs: str | None, baseline: str, horizon: int, reps: int
+) -> None:
     """``aced plot --profile``: the report's normalised scores (``aggregate.normalised``), drawn by rliable."""
     import numpy as np
 
@@ -192,7 +216,7 @@ def _profile(dirs, out, title: str, variants: str, envs: str, baseline: str, hor
     found = find_runs(dirs)
     if not found:
         raise UserError(f"no run folders (with a config.json) in {', '.join(map(str, dirs))}")
-    if envs:
+    if envs is not None:  # --envs '' names no env: refused, not read as every env
         found = select_envs(found, envs, dirs)
     named: list[str] = []  # the legend in the order of --variants, the baseline last where it is not named
 
@@ -203,7 +227,12 @@ def _profile(dirs, out, title: str, variants: str, envs: str, baseline: str, hor
 
     with np.errstate(all="ignore"):
         result = rp.build(
-            found, horizon, "best", baseline, known=known_variants_near(dirs), select=select if variants else None
+            found,
+            horizon,
+            "best",
+            baseline,
+            known=known_variants_near(dirs),
+            select=None if variants is None else select,
         )
         scores = ag.normalised(result)
     order = list(dict.fromkeys([*named, *result.labels])) if named else result.labels

@@ -94,6 +94,15 @@ def curve(
     return Curve(env, name, grid, mean, lo, hi, count)
 
 
+def logged_by(metric: str) -> list[str]:
+    """The algorithms whose progress.csv has a column for ``metric`` (every one logs the returns; TD3 no alpha)."""
+    from ..agent import ALGORITHMS
+    from ..training.folder import progress_columns
+
+    column = METRICS[metric][0]
+    return [name for name, a in ALGORITHMS.items() if column in progress_columns(a.logged, a.diagnostics)]
+
+
 def curves(grouped: dict, metric: str = "eval", x: str = "steps", band: str = "std") -> list[Curve]:
     out = [curve(env, name, runs, metric, x, band) for (env, name), runs in grouped.items()]
     return [c for c in out if c is not None]
