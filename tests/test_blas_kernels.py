@@ -82,3 +82,15 @@ def test_the_advice_names_the_fastest_other_kernels_or_none():
     assert blas_kernels.advice(found(1.0, 0.99)) == (
         "OpenBLAS's own pick (Haswell) is as fast as any here: leave OPENBLAS_CORETYPE unset."
     )
+
+
+def test_the_options_of_the_other_measurements_change_nothing_and_are_said_to(monkeypatch, capsys):
+    monkeypatch.setattr(blas_kernels, "CANDIDATES", ())  # OpenBLAS's pick alone: the options are the point
+    args = ["bench", "--blas-kernels", "--env", "Pendulum-v1", "--threads", "1", "--json"]
+    assert main([*args, "--steps", "500", "--updates", "5", "--no-memory"]) == 0
+    out = capsys.readouterr()
+    assert json.loads(out.out)["kernels"][0]["kernels"] == blas_kernels.DEFAULT
+    assert out.err.splitlines() == [
+        f"aced: warning: {flag} changes nothing with --blas-kernels, which times the update's matmuls alone (ignored)"
+        for flag in ("--steps", "--updates", "--no-memory")
+    ]

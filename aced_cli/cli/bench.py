@@ -10,6 +10,7 @@ from ..errors import UserError
 
 
 def bench(
+    ctx: typer.Context,
     env: str = typer.Option("Hopper-v4", help="environment of the training-loop and memory figures"),
     steps: int = typer.Option(2000, help="env steps timed in the training loop, after 2000 warm-up steps"),
     threads: int = typer.Option(0, help="BLAS threads (0: the library's default)"),
@@ -28,10 +29,12 @@ def bench(
     With numba installed (aced-cli\\[fast]) the fused kernels run, and the default update is
     also timed without them; ACED_NUMBA=0 in the environment times pure NumPy throughout.
     """
+    from ..errors import warn
     from ..experiments import bench as benchmark
     from ..training.config import cap_threads
     from ..training.display import console
     from ..training.video import mujoco_gl_errors
+    from .common import on_command_line
 
     for flag, value, most in (("--steps", steps, benchmark.MAX_STEPS), ("--updates", updates, benchmark.MAX_UPDATES)):
         if not 1 <= value <= most:
@@ -42,6 +45,10 @@ def bench(
     if blas_kernels:
         from ..experiments import blas_kernels as kernel_choice
 
+        given = {"steps": "--steps", "updates": "--updates", "memory": "--memory" if memory else "--no-memory"}
+        for name, flag in given.items():
+            if on_command_line(ctx, name):
+                warn(f"{flag} changes nothing with --blas-kernels, which times the update's matmuls alone (ignored)")
         with mujoco_gl_errors():
             found = kernel_choice.compare(env, threads=threads, progress=say)
         if as_json:
