@@ -278,3 +278,17 @@ def test_an_inline_variant_or_flag_not_run_as_written_is_one_sentence(args, mess
     err = capsys.readouterr().err
     assert err.startswith(f"aced: error: {message}") and err.count("\n") == 1
     assert not (tmp_path / "sw").exists()
+
+
+def test_jobs_with_a_ray_cluster_changes_nothing_and_is_said_to(tmp_path, capsys):
+    """The pool of --jobs is this machine's; a cluster's tasks run as its CPUs allow (--ray local takes
+    --jobs x --threads CPUs, so there it counts)."""
+    args = ["sweep", "--envs", "Pendulum-v1", "--variants", "sac", "--seeds", "1", "--dry-run"]
+    assert main([*args, "--out", str(tmp_path / "a"), "--ray", "auto", "--jobs", "1"]) == 0
+    assert capsys.readouterr().err == (
+        "aced: warning: --jobs changes nothing with --ray auto: the cluster runs as many runs at once as its "
+        "CPUs hold at --threads each (ignored)\n"
+    )
+    assert main([*args, "--out", str(tmp_path / "b"), "--ray", "local", "--jobs", "1"]) == 0
+    assert main([*args, "--out", str(tmp_path / "c"), "--ray", "auto"]) == 0
+    assert "warning" not in capsys.readouterr().err

@@ -52,6 +52,7 @@ def sweep(
     from ..training.config import cap_threads, usable_cores
     from ..training.display import console as make_console
     from ..training.tensorboard import require as require_tensorboard
+    from .common import on_command_line
 
     console = make_console(highlight=False)
     if list_:
@@ -74,6 +75,11 @@ def sweep(
         threads = cap_threads(threads)
     if jobs < 0:
         raise UserError(f"--jobs must be at least 1 (0: the usable cores / --threads), got {jobs}")
+    if not here and on_command_line(ctx, "jobs"):
+        warn(
+            f"--jobs changes nothing with --ray {ray}: the cluster runs as many runs at once as its CPUs hold "
+            "at --threads each (ignored)"
+        )
     if not jobs:
         jobs = max(1, usable_cores() // threads)
     elif here and jobs * threads > usable_cores():
