@@ -3,7 +3,9 @@
 The new bytes go to a temp file in the same folder, reach the disk (``fsync``), and then take
 the file's name with ``os.replace``, which POSIX makes atomic; the folder is synced after, so
 the new name survives a power cut too. A process killed mid-write leaves a ``.NAME.tmp-PID``
-beside the old file, which ``remove_stale_temps`` clears.
+beside the old file, which ``remove_stale_temps`` clears. A write the system refuses (a full disk,
+a read-only folder, a name too long) is a ``WriteError``: one sentence naming the file and what to do,
+the old file left as it was and no temp file behind.
 
 Files a command writes besides a run folder (a video, a plot) are checked before any work starts
 (``check_output_file``): a run of episodes or a sweep of runs is not lost to a file name it
@@ -14,6 +16,7 @@ with ``folder_lock``.
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import tempfile
 from collections.abc import Callable
@@ -24,7 +27,8 @@ from .errors import AcedError
 
 
 def atomic_write(path: str | Path, write: Callable[[IO[bytes]], None] | bytes | str) -> Path:
-    """Replace ``path`` by what ``write(f)`` writes to a binary file (or by the given bytes or text)."""
+    """Replace ``path`` by what ``write(f)`` writes to a binary file (or by the given bytes or text);
+    WriteError if the system refuses, with the old file as it was."""
     path = Path(path)
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     try:
@@ -36,11 +40,50 @@ def atomic_write(path: str | Path, write: Callable[[IO[bytes]], None] | bytes | 
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
+    except OSError as exc:
+        raise write_error(path, exc) from None
     finally:
-        if tmp.exists():
-            tmp.unlink()
+        with contextlib.suppress(OSError):  # gone once replaced; a name too long was never made
+            tmp.unlink(missing_ok=True)
     sync_folder(path.parent)
     return path
+
+
+class WriteError(AcedError, OSError):
+    """A file the system would not let us write, with one sentence naming it and what to do; an
+    OSError too, with the system's errno and strerror, for callers that catch those."""
+
+    def __str__(self) -> str:  # the sentence, not OSError's "[Errno N] ...: 'file'"
+        return self.args[0]
+
+
+# what to do about each refusal; the system's own words (strerror) say what it was
+_REMEDIES = {
+    errno.ENOSPC: "free some space on its disk",
+    errno.EDQUOT: "free some space within your disk quota",
+    errno.EFBIG: "raise the limit on file sizes (ulimit -f) or free some space",
+    errno.EACCES: "make {folder} writable",
+    errno.EPERM: "make {folder} writable (lsattr -d shows whether it is immutable)",
+    errno.EROFS: "remount {folder} read-write or use a folder on another disk",
+    errno.ENAMETOOLONG: "choose a shorter name",
+    errno.EISDIR: "a folder has its name: move the folder away",
+    errno.ENOTDIR: "a part of its path is a file, not a folder: choose another path",
+    errno.ENOENT: "make its folder first",
+}
+
+
+def write_error(path: str | Path, exc: OSError, then: str = "run the command again", what: str | None = None):
+    """``exc``, raised writing ``path``, as a WriteError: "cannot write PATH: <the system's words>;
+    <what to do>, then <then>" (``what`` names the thing written, when not ``path`` itself)."""
+    error = WriteError(f"cannot write {what or path}: {exc.strerror or exc}; {_remedy(Path(path), exc)}, then {then}")
+    error.errno, error.strerror, error.filename = exc.errno, exc.strerror, str(path)
+    return error
+
+
+def _remedy(path: Path, exc: OSError) -> str:
+    # the folder the write needed: a file's, or the first that exists of a folder being made
+    folder = next((p for p in (path, *path.parents) if os.path.isdir(p)), path.parent)
+    return _REMEDIES.get(exc.errno, "check the disk and the permissions of {folder}").format(folder=folder)
 
 
 def sync_folder(folder: Path) -> None:
@@ -63,7 +106,10 @@ def remove_stale_temps(folder: str | Path) -> list[Path]:
     for p in Path(folder).glob(".*.tmp-*"):
         pid = p.name.rpartition("-")[2]
         if pid.isdigit() and int(pid) != os.getpid() and p.is_file():
-            p.unlink(missing_ok=True)
+            try:
+                p.unlink(missing_ok=True)
+            except OSError:  # a read-only folder: the write that needs it to be writable says so
+                continue
             removed.append(p)
     return removed
 
@@ -81,6 +127,10 @@ def check_output_file(path: Path, flag: str, suffixes: tuple[str, ...], default_
     is a folder, has another type than ``suffixes``, or its folder is missing or not writable."""
     path = Path(path)
     kinds = ", ".join(suffixes[:-1]) + " or " + suffixes[-1] if len(suffixes) > 1 else suffixes[0]
+    try:
+        path.exists()  # a name the file system refuses (too long) is refused here, not after the work
+    except OSError as exc:
+        raise OutputError(f"{flag} {path}: {exc.strerror or exc}; {_remedy(path, exc)}") from None
     if path.is_dir():
         raise OutputError(f"{flag} {path} is a folder: give a file name in it, such as {path / ('out' + suffixes[0])}")
     if not path.suffix and default_suffix:
@@ -105,17 +155,18 @@ def check_output_file(path: Path, flag: str, suffixes: tuple[str, ...], default_
 @contextlib.contextmanager
 def folder_lock(folder: str | Path, busy: str, error: type[AcedError], kind: str = "folder"):
     """Hold an exclusive lock on FOLDER/.lock for the with-block; ``error(busy)`` if another process
-    holds it. The OS releases it when the holder ends, however it ends (a crash, kill -9)."""
+    holds it, WriteError if the folder cannot be made or written. The OS releases the lock when the
+    holder ends, however it ends (a crash, kill -9)."""
     import fcntl
 
     folder = Path(folder)
-    if folder.exists() and not folder.is_dir():
-        raise error(f"the {kind} {folder} is a file, not a folder")
     try:
+        if folder.exists() and not folder.is_dir():
+            raise error(f"the {kind} {folder} is a file, not a folder")
         folder.mkdir(parents=True, exist_ok=True)
         f = open(folder / ".lock", "a")
     except OSError as exc:
-        raise error(f"cannot write to the {kind} {folder}: {exc.strerror or exc}") from None
+        raise write_error(folder, exc, what=f"to the {kind} {folder}") from None
     with f:
         try:
             fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)

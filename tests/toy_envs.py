@@ -1,9 +1,12 @@
-"""Tiny Gymnasium environments that tests/test_buffer_envs.py makes through ``toy_envs:EnvId``.
+"""Tiny Gymnasium environments that tests/test_buffer_envs.py and tests/test_user_envs.py make through
+``toy_envs:EnvId``, broken ones among them.
 
 Importing this module registers them (that is what the ``module:EnvId`` form relies on).
 """
 
 from __future__ import annotations
+
+import os
 
 import gymnasium as gym
 import numpy as np
@@ -61,3 +64,37 @@ class AcedNanRewardEnv(AcedToyEnv):
 
 if "AcedNanReward-v0" not in gym.registry:
     gym.register(id="AcedNanReward-v0", entry_point=AcedNanRewardEnv, max_episode_steps=5)
+
+
+# ---------------------------------------------------------------------------
+# Broken envs: the user's own code failing (tests/test_user_envs.py)
+
+
+class AcedBrokenInitEnv(AcedToyEnv):
+    """An env whose constructor raises, as one missing its hardware would."""
+
+    def __init__(self, **kwargs):
+        raise ValueError("no robot is attached to /dev/robot0")
+
+
+class AcedFailingEnv(AcedToyEnv):
+    """AcedToy whose ``step`` raises from the ``fail_at``-th step of the process on (counted over every
+    instance, the evaluation env's too), while the file ``flag`` exists: a run on it fails mid-run, and
+    resumes once the file is gone. The test sets ``fail_at`` and ``flag`` and zeroes ``steps``."""
+
+    steps = 0
+    fail_at = 1
+    flag = None
+
+    def step(self, action):
+        AcedFailingEnv.steps += 1
+        if AcedFailingEnv.steps >= AcedFailingEnv.fail_at and os.path.exists(AcedFailingEnv.flag):
+            raise RuntimeError(f"the simulator lost its robot\n(on step call {AcedFailingEnv.steps})")
+        return super().step(action)
+
+
+for _id, _entry in (("AcedBrokenInit-v0", AcedBrokenInitEnv), ("AcedFailing-v0", AcedFailingEnv)):
+    if _id not in gym.registry:
+        gym.register(id=_id, entry_point=_entry, max_episode_steps=5)
+_register("AcedToyMatrixActions-v0", action_low=-np.ones((2, 2)), action_high=np.ones((2, 2)))
+_register("AcedToyNoActions-v0", action_low=np.zeros(0), action_high=np.zeros(0))

@@ -56,6 +56,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except AcedError as exc:
         print(f"aced: {exc.label}{exc}", file=sys.stderr)
+        # below the sentence, what is the user's to read: the traceback of their own env's code (EnvFailure)
+        print(getattr(exc, "details", ""), end="", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
         print("aced: interrupted", file=sys.stderr)

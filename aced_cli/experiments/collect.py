@@ -14,8 +14,9 @@ The same command sets up a new sweep folder from a results tree: ``aced collect 
 SWEEP`` copies the finished runs in, and ``aced sweep --out SWEEP`` then counts them as finished and
 runs the rest.
 
-Each file is written atomically (``files.atomic_write``), so a collect stopped midway leaves every
-file whole and the same command finishes it.
+Each file is written atomically (``files.atomic_write``), config.json last (it makes the folder a
+run), so a collect stopped midway, or refused a write by the system, leaves every file whole and the
+same command finishes it.
 """
 
 from __future__ import annotations
@@ -24,10 +25,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import warn
-from ..files import atomic_write
+from ..files import atomic_write, write_error
 from .runs import Run, find_runs, read_run
 
-SMALL_FILES = ("config.json", "progress.csv")
+SMALL_FILES = ("progress.csv", "config.json")  # in the order they are written: config.json makes a run
 
 
 @dataclass
@@ -73,10 +74,17 @@ def collect(source: str | Path, into: str | Path, dry_run: bool = False) -> Coll
             warn(f"{there} is a file, not a folder: {run.path} is not copied there")
             done.kept.append(rel)
             continue
+        elif folder := next((there / name for name in SMALL_FILES if (there / name).is_dir()), None):
+            warn(f"{folder} is a folder, not a file: {run.path} is not copied there")
+            done.kept.append(rel)
+            continue
         else:
             done.copied.append(rel)
         if not dry_run:
-            there.mkdir(parents=True, exist_ok=True)
+            try:
+                there.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise write_error(there, exc) from None
             for name in SMALL_FILES:
                 atomic_write(there / name, (run.path / name).read_bytes())
     return done

@@ -12,6 +12,7 @@ import sys
 import threading
 from pathlib import Path
 
+from ..files import write_error
 from ..training.folder import RunFolderError, read_progress
 from .plan import RunSpec
 from .variants import as_flags
@@ -50,13 +51,17 @@ def _die_with_parent() -> None:  # pragma: no cover  (runs in the child, between
 def execute(cmd: list[str], log: str, stop: threading.Event | None = None) -> tuple[int, str]:
     """Run one ``aced train`` with its output in ``log``; (exit code, its last error line).
 
-    When ``stop`` is set (or on KeyboardInterrupt) the run gets SIGINT: it saves and exits.
+    When ``stop`` is set (or on KeyboardInterrupt) the run gets SIGINT: it saves and exits. A log that
+    cannot be written fails the run, with the sentence saying why.
     """
-    Path(log).parent.mkdir(parents=True, exist_ok=True)
+    try:
+        Path(log).parent.mkdir(parents=True, exist_ok=True)
+        with open(log, "a") as f:
+            f.write(f"$ {' '.join(cmd)}\n")
+    except OSError as exc:  # a disk full or a folder made read-only mid-sweep: this run fails, the others go on
+        return 1, str(write_error(log, exc, then="run the sweep again"))
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     with open(log, "a") as f:
-        f.write(f"$ {' '.join(cmd)}\n")
-        f.flush()
         proc = subprocess.Popen(
             cmd,
             stdout=f,

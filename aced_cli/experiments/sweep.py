@@ -16,7 +16,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..files import folder_lock
+from ..files import folder_lock, write_error
 from ..training.signals import EXIT_CODES, Signals
 from .backends import LocalBackend, RayBackend
 from .launch import command, current_step
@@ -61,6 +61,12 @@ def run(
         elif s.state in ("conflict", "blocked"):
             s.status = "failed"
     todo = [s for s in specs if s.status == "queued"]
+    for s in todo:  # a log name the file system refuses (a variant's name too long) fails here, not in a run
+        try:
+            s.log.parent.mkdir(parents=True, exist_ok=True)
+            s.log.open("a").close()
+        except OSError as exc:
+            raise write_error(s.log, exc) from None
     backend = RayBackend(ray_address, jobs, threads) if ray_address else LocalBackend(jobs)  # may refuse
     display = SweepDisplay(console, quiet)
     resumed = sum(s.state == "partial" for s in todo)

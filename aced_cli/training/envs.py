@@ -5,7 +5,10 @@ from __future__ import annotations
 
 import contextlib
 import importlib
+import os
+import traceback
 import warnings
+from pathlib import Path
 
 import numpy as np
 
@@ -20,17 +23,64 @@ class EnvError(AcedError, ValueError):
     """An environment that cannot be used, with a sentence saying why."""
 
 
+class EnvFailure(EnvError):
+    """The env's own code raised (its module's import, its constructor, reset or step): the sentence
+    names the env and the error; ``details`` is the env's traceback, which ``aced`` prints below it."""
+
+    def __init__(self, message: str, details: str = ""):
+        super().__init__(message)
+        self.details = details
+
+
+# what the env's own code may raise that becomes an EnvFailure: all but KeyboardInterrupt, which stops
+# a command as Ctrl-C does (a run's loop sees SIGINT as a flag, never as this exception)
+ENV_CODE_ERRORS = (Exception, SystemExit)
+# the frames above the env's own in its traceback: ours and importlib's, then Gymnasium's (its make, its wrappers)
+_CALLERS = (f"{Path(__file__).parents[1]}{os.sep}", f"{Path(importlib.__file__).parent}{os.sep}", "<frozen importlib")
+
+
+def env_failure(env_id: str, call: str, exc: BaseException) -> EnvFailure:
+    """The EnvFailure of ``exc``, raised by the env's code in ``call`` ("step()", "making it", ...): the
+    error's first line in the sentence, and below it its traceback from the env's first frame."""
+    import gymnasium
+
+    if isinstance(exc, SystemExit):
+        what = "called sys.exit()" if exc.code is None else f"called sys.exit({exc.code!r})"
+    else:
+        first = next(iter(str(exc).strip().splitlines()), "")
+        what = f"raised {type(exc).__name__}" + (f": {first}" if first else "")
+    tb = exc.__traceback__
+    # Gymnasium's frames go too where the env's own follow: they stay if the error is Gymnasium's (its checker)
+    for callers in (_CALLERS, (*_CALLERS, f"{Path(gymnasium.__file__).parent}{os.sep}")):
+        below = tb
+        while below is not None and below.tb_frame.f_code.co_filename.startswith(callers):
+            below = below.tb_next
+        if below is None:
+            break
+        tb = below
+    details = "".join(traceback.format_exception(type(exc), exc, tb))
+    return EnvFailure(f"environment '{env_id}': {call} {what}", details)
+
+
+def call_env(env_id: str, method, *args, **kwargs):
+    """``method(*args, **kwargs)``, a method of the env (reset, step, render); what its code raises is an EnvFailure."""
+    try:
+        return method(*args, **kwargs)
+    except ENV_CODE_ERRORS as exc:
+        raise env_failure(env_id, f"{method.__name__}()", exc) from None
+
+
 def make_env(env_id: str, render_mode: str | None = None, **kwargs):
     """gymnasium.make, with ``module:EnvId`` importing the module that registers EnvId;
-    ``kwargs`` go to the env (e.g. ``width``, ``height`` of a MuJoCo env's frames)."""
+    ``kwargs`` go to the env (e.g. ``width``, ``height`` of a MuJoCo env's frames).
+
+    An env that takes none of ``kwargs`` raises their TypeError as it is, for the caller to make it
+    without them; any other error of the env's own code is an EnvFailure."""
     import gymnasium as gym
 
     if ":" in env_id:
         module, _, name = env_id.partition(":")
-        try:
-            importlib.import_module(module)
-        except ImportError as exc:
-            raise EnvError(f"cannot import module '{module}' for environment '{env_id}': {exc}") from None
+        _import_env_module(module, env_id)
     else:
         name = env_id
     try:
@@ -41,8 +91,38 @@ def make_env(env_id: str, render_mode: str | None = None, **kwargs):
         raise EnvError(f"cannot make environment '{env_id}': {exc}") from None
     except ImportError as exc:
         raise EnvError(f"environment '{env_id}' needs a package that is not installed: {exc}") from None
+    except ENV_CODE_ERRORS as exc:
+        if (isinstance(exc, TypeError) and kwargs) or _stopped_by_mujoco_gl(exc):
+            raise
+        raise env_failure(env_id, "gymnasium.make()", exc) from None
     check_spaces(env, env_id)
     return env
+
+
+def _import_env_module(module: str, env_id: str) -> None:
+    """Import the module of ``module:EnvId``, which registers EnvId."""
+    if not module.strip():
+        raise EnvError(
+            f"environment '{env_id}' names no module before ':'; give module:EnvId (mypkg.envs:MyEnv-v0) "
+            "or a registered id (Pendulum-v1)"
+        )
+    if module.startswith("."):
+        raise EnvError(f"environment '{env_id}': '{module}' is a relative module name; give its full name")
+    try:
+        importlib.import_module(module)
+    except ModuleNotFoundError as exc:
+        if exc.name is None or not (module == exc.name or module.startswith(f"{exc.name}.")):
+            raise env_failure(env_id, f"importing '{module}'", exc) from None  # a module it imports
+        raise EnvError(f"cannot import module '{module}' for environment '{env_id}': {exc}") from None
+    except ENV_CODE_ERRORS as exc:
+        if _stopped_by_mujoco_gl(exc):
+            raise
+        raise env_failure(env_id, f"importing '{module}'", exc) from None
+
+
+def _stopped_by_mujoco_gl(exc: BaseException) -> bool:
+    """MuJoCo's import stopped by a MUJOCO_GL it does not know: ``video.mujoco_gl_errors`` says so."""
+    return isinstance(exc, RuntimeError) and "MUJOCO_GL" in str(exc)
 
 
 def relay_mujoco_warning(message: str) -> None:
@@ -83,12 +163,17 @@ def check_spaces(env, env_id: str) -> None:
             f"environment '{env_id}' has a {type(env.action_space).__name__} action space; "
             "ACED needs continuous (Box) actions"
         )
+    if len(env.action_space.shape) != 1 or env.action_space.shape[0] == 0:
+        raise EnvError(
+            f"environment '{env_id}' has action space {env.action_space}; ACED needs a flat Box of at least one action"
+        )
     if not (np.all(np.isfinite(env.action_space.low)) and np.all(np.isfinite(env.action_space.high))):
         raise EnvError(f"environment '{env_id}' has unbounded actions; ACED needs finite Box bounds")
-    if not isinstance(env.observation_space, spaces.Box) or len(env.observation_space.shape) != 1:
+    obs_space = env.observation_space
+    if not isinstance(obs_space, spaces.Box) or len(obs_space.shape) != 1 or obs_space.shape[0] == 0:
         raise EnvError(
-            f"environment '{env_id}' has observation space {env.observation_space}; "
-            "ACED needs a flat Box of observations"
+            f"environment '{env_id}' has observation space {obs_space}; "
+            "ACED needs a flat Box of at least one observation"
         )
 
 

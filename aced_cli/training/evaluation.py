@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import AcedError
-from .envs import ActionScaler, make_env, space_signature
+from .envs import ActionScaler, call_env, make_env, space_signature
 
 MAX_EPISODES = 100_000  # of one aced eval: more is days of simulation, and a typo more likely than a plan
 
@@ -17,17 +17,18 @@ class EvaluationError(AcedError, ValueError):
     """An evaluation that cannot run as asked, with one sentence saying why."""
 
 
-def evaluate(act, env, scaler: ActionScaler, episodes: int, seed: int | None = None) -> np.ndarray:
+def evaluate(act, env, scaler: ActionScaler, episodes: int, seed: int | None = None, *, env_id: str) -> np.ndarray:
     """Returns of ``episodes`` full episodes with ``act(obs) -> action in [-1, 1]``.
 
-    ``seed`` seeds the env's first reset; later resets continue its own RNG.
+    ``seed`` seeds the env's first reset; later resets continue its own RNG. ``env_id`` names the env
+    in the EnvFailure of an error its code raises.
     """
     returns = np.zeros(episodes)
     for ep in range(episodes):
-        obs, _ = env.reset(seed=seed if ep == 0 else None)
+        obs, _ = call_env(env_id, env.reset, seed=seed if ep == 0 else None)
         done = False
         while not done:
-            obs, reward, terminated, truncated, _ = env.step(scaler.to_env(act(obs)))
+            obs, reward, terminated, truncated, _ = call_env(env_id, env.step, scaler.to_env(act(obs)))
             returns[ep] += float(reward)
             done = terminated or truncated
     return returns
@@ -103,7 +104,7 @@ def evaluate_checkpoint(
         render_fps = env.metadata.get("render_fps") or video.fps
         every = max(1, round(render_fps / video.fps))
         try:
-            returns, lengths, frames = vd.record(policy.normalized, env, scaler, episodes, every, seed=seed)
+            returns, lengths, frames = vd.record(policy.normalized, env, scaler, episodes, every, seed, env_id=env_id)
         except vd.VideoError as exc:
             raise vd.VideoError(f"environment '{env_id}' {exc}") from None
         env.close()  # frees the GL context now, while the modules its finalizer needs are alive
@@ -119,7 +120,7 @@ def evaluate_checkpoint(
             "lengths": lengths,
         }
     else:
-        returns = evaluate(policy.normalized, env, scaler, episodes, seed=seed)
+        returns = evaluate(policy.normalized, env, scaler, episodes, seed, env_id=env_id)
     result = {
         "env": env_id,
         "episodes": episodes,

@@ -4,17 +4,20 @@ finished folders) and the memory check before the buffer is made."""
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
 import math
+import os
 import re
+import shlex
 import time
 from pathlib import Path
 from typing import NamedTuple
 
 from ..errors import AcedError
-from ..files import atomic_write, folder_lock
+from ..files import atomic_write, folder_lock, write_error
 from . import runtime
 from .config import TrainConfig
 
@@ -67,6 +70,23 @@ def run_folder_lock(run_dir: Path):
     return folder_lock(
         run_dir, f"another process is training into {run_dir}; wait for it or stop it", RunError, kind="run folder"
     )
+
+
+def resume_hint(run_dir: Path) -> str:
+    """What to run once a run stopped short in ``run_dir`` can go on: its resume command, or, before its
+    first checkpoint, its command again (with --force, since config.json is there)."""
+    if (Path(run_dir) / "checkpoint.npz").exists():
+        return f"resume from its last checkpoint with: aced train --resume {shlex.quote(str(run_dir))}"
+    return "run the same command again with --force (no checkpoint was saved yet)"
+
+
+@contextlib.contextmanager
+def resumable_writes(run_dir: Path):
+    """A write of the run folder that the system refuses mid-run ends in its sentence and how to go on."""
+    try:
+        yield
+    except OSError as exc:  # a WriteError of atomic_write's, or an unlink's own
+        raise write_error(exc.filename or run_dir, exc, then=resume_hint(run_dir)) from None
 
 
 def write_config(run_dir: Path, config: TrainConfig, spaces: dict, facts: dict, from_step: int = 0) -> None:
@@ -288,20 +308,38 @@ def write_progress(path: Path, rows: list[dict], columns: tuple[str, ...]) -> No
 
 
 class ProgressLog:
-    """progress.csv open for appending, starting from the header and ``rows``; each row is flushed.
+    """progress.csv open for appending, starting from the header and ``rows``; each row is written whole.
 
     Rows are only ever appended after that atomic start, so a crash can at worst cut the last row,
-    which the readers skip with a word (and a resume rewrites from the checkpoint's own rows).
+    which the readers skip with a word (and a resume rewrites from the checkpoint's own rows). A row
+    the system refuses (a full disk) is taken back: the file keeps its whole rows.
     """
 
     def __init__(self, path: Path, rows: list[dict], columns: tuple[str, ...]):
         write_progress(path, rows, columns)
-        self.file = open(path, "a", newline="")
-        self.writer = csv.DictWriter(self.file, fieldnames=columns)
+        self.path = path
+        try:
+            self.file = open(path, "ab", buffering=0)  # unbuffered: a row is on file, or not at all
+        except OSError as exc:
+            raise write_error(path, exc) from None
+        self.size = self.file.seek(0, os.SEEK_END)
+        self.text = io.StringIO(newline="")
+        self.writer = csv.DictWriter(self.text, fieldnames=columns)
 
     def write(self, row: dict) -> None:
+        self.text.seek(0)
+        self.text.truncate()
         self.writer.writerow(row)
-        self.file.flush()
+        data = self.text.getvalue().encode()
+        try:
+            written = 0
+            while written < len(data):  # a short write (the disk filling) writes the rest or raises
+                written += self.file.write(data[written:])
+        except OSError as exc:
+            with contextlib.suppress(OSError):
+                self.file.truncate(self.size)  # the part of the row that reached the file
+            raise write_error(self.path, exc, then=resume_hint(self.path.parent)) from None
+        self.size += len(data)
 
     def __enter__(self) -> ProgressLog:
         return self

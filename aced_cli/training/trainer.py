@@ -34,6 +34,7 @@ from .folder import (
     default_run_dir,
     prepare_run_dir,
     progress_columns,
+    resumable_writes,
     run_folder_lock,
     update_config,
     write_config,
@@ -342,27 +343,34 @@ class Trainer:
         Each file is written atomically, and the pair is too: the new buffer goes to
         buffer.next.npz, the checkpoint commits, and only then does the buffer take the name
         buffer.npz. Killed at any instant, the folder holds a checkpoint and a buffer of the
-        same step (``checkpoint.load_buffer`` picks it), so the run resumes.
+        same step (``checkpoint.load_buffer`` picks it), so the run resumes. A write the system refuses
+        (a full disk) leaves the last pair as it was and says how to resume from it.
         """
         if self.saved_step == self.step:  # e.g. the final save right after an evaluation's
             return
         check_parameters(self.agent, self.step)  # never overwrite a good checkpoint with a broken one
         if self.board is not None:  # the events to this step on disk before the checkpoint commits
             self.board.flush()
-        checkpoint.save_npz(
-            self.run_dir / checkpoint.BUFFER_NEXT,
-            self.buffer.state_dict(),
-            {"format": "aced-buffer", "format_version": checkpoint.FORMAT_VERSION, "step": self.step},
-        )
-        checkpoint.save_npz(self.run_dir / "checkpoint.npz", self.agent.state_dict(), self._meta())
+        with resumable_writes(self.run_dir):
+            try:
+                checkpoint.save_npz(
+                    self.run_dir / checkpoint.BUFFER_NEXT,
+                    self.buffer.state_dict(),
+                    {"format": "aced-buffer", "format_version": checkpoint.FORMAT_VERSION, "step": self.step},
+                )
+                checkpoint.save_npz(self.run_dir / "checkpoint.npz", self.agent.state_dict(), self._meta())
+            except OSError:
+                (self.run_dir / checkpoint.BUFFER_NEXT).unlink(missing_ok=True)  # not committed: its space back
+                raise
         os.replace(self.run_dir / checkpoint.BUFFER_NEXT, self.run_dir / checkpoint.BUFFER)
         sync_folder(self.run_dir)
         self.saved_step = self.step
 
     def save_best(self) -> None:
-        checkpoint.save_npz(
-            self.run_dir / "best.npz", self.agent.state_dict(), self._meta(eval_return_mean=self.best_eval)
-        )
+        with resumable_writes(self.run_dir):
+            checkpoint.save_npz(
+                self.run_dir / "best.npz", self.agent.state_dict(), self._meta(eval_return_mean=self.best_eval)
+            )
 
 
 # ---------------------------------------------------------------------------

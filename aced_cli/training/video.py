@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import AcedError
+from .envs import ENV_CODE_ERRORS, call_env, env_failure
 
 MIN_SIDE, MAX_SIDE = 16, 4096  # pixels: every frame of every episode is held in memory until the file is written
 MIN_FPS, MAX_FPS = 1, 240
@@ -138,29 +139,32 @@ def write(path: Path, frames: list[np.ndarray], fps: float) -> None:
         )
 
 
-def record(act, env, scaler, episodes: int, every: int, seed: int | None = None):
+def record(act, env, scaler, episodes: int, every: int, seed: int | None = None, *, env_id: str):
     """Run ``episodes`` episodes with ``act(obs) -> action in [-1, 1]`` and render every ``every``-th
-    step (the first and last frames always): (returns, lengths, frames)."""
+    step (the first and last frames always): (returns, lengths, frames). ``env_id`` names the env in
+    the EnvFailure of an error its code raises."""
     import gymnasium as gym
 
     returns, lengths, frames = np.zeros(episodes), [], []
     for ep in range(episodes):
-        obs, _ = env.reset(seed=seed if ep == 0 else None)
+        obs, _ = call_env(env_id, env.reset, seed=seed if ep == 0 else None)
         try:
             first = env.render()
         except gym.error.Error as exc:  # e.g. a renderer's package that is not installed
             raise VideoError(f"cannot render frames: {exc}") from None
+        except ENV_CODE_ERRORS as exc:
+            raise env_failure(env_id, "render()", exc) from None
         if not isinstance(first, np.ndarray) or first.ndim != 3:
             raise VideoError("rendered no frames (it has no rgb_array render mode)")
         frames.append(first)
         done, t = False, 0
         while not done:
-            obs, reward, terminated, truncated, _ = env.step(scaler.to_env(act(obs)))
+            obs, reward, terminated, truncated, _ = call_env(env_id, env.step, scaler.to_env(act(obs)))
             returns[ep] += float(reward)
             t += 1
             done = terminated or truncated
             if t % every == 0 or done:
-                frames.append(env.render())
+                frames.append(call_env(env_id, env.render))
         lengths.append(t)
     return returns, lengths, frames
 
