@@ -10,6 +10,7 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import shlex
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -26,7 +27,7 @@ from .clock import Clock
 from .config import TrainConfig, validate
 from .display import Reporter, fmt_target, settings_table, summary_table
 from .divergence import TrainingDiverged, check_action, check_metrics, check_parameters
-from .envs import ActionScaler, env_rng_state, make_env, space_signature
+from .envs import ActionScaler, EnvFailure, call_env, env_rng_state, make_env, space_signature
 from .evaluation import evaluate
 from .folder import (
     ProgressLog,
@@ -108,9 +109,9 @@ class Trainer:
         self.resumed_mid_episode = False  # set by resume(): the episode in flight was lost
         self.board: tensorboard.Board | None = None  # this session's event file, with --tensorboard
         # the first reset of each env is seeded from the run's Generator; later ones continue the env's own RNG
-        self.env.reset(seed=int(self.rng.integers(2**31)))
+        call_env(config.env, self.env.reset, seed=int(self.rng.integers(2**31)))
         if self.eval_env is not None:
-            self.eval_env.reset(seed=int(self.rng.integers(2**31)))
+            call_env(config.env, self.eval_env.reset, seed=int(self.rng.integers(2**31)))
 
     def run(self, callback=None) -> TrainResult:
         """Train up to ``config.steps``; ``callback(row)`` after each evaluation, returning False, stops there."""
@@ -133,6 +134,7 @@ class Trainer:
             Signals() as signals,
             flush_denormals(),  # it decides the numbers, not only the speed: the loop always runs with it
             self._tensorboard(),
+            self._saving_on_env_failure(),  # inside the event file's context: the save flushes it
         ):
             while self.step < cfg.steps:
                 self.step += 1
@@ -170,17 +172,23 @@ class Trainer:
     # -- one step -------------------------------------------------------------
 
     def _collect(self) -> None:
-        """One env step into the buffer, starting an episode where the last one ended."""
-        if self.obs is None:
-            self.obs, _ = self.env.reset()
-            self.ep_return = 0.0
-        # act: uniform random in [-1, 1]^n during the warm-up, then the stochastic policy
-        if self.step <= self.config.learning_starts:
-            action = self.rng.uniform(-1.0, 1.0, self.spaces["act_dim"])
-        else:
-            action = self.agent.act(self.obs, self.rng)
-            check_action(action, self.step)
-        next_obs, reward, terminated, truncated, _ = self.env.step(self.scaler.to_env(action))
+        """One env step into the buffer, starting an episode where the last one ended; a step the env
+        fails is not done (the run saves the one before)."""
+        env_id = self.config.env
+        try:
+            if self.obs is None:
+                self.obs, _ = call_env(env_id, self.env.reset)
+                self.ep_return = 0.0
+            # act: uniform random in [-1, 1]^n during the warm-up, then the stochastic policy
+            if self.step <= self.config.learning_starts:
+                action = self.rng.uniform(-1.0, 1.0, self.spaces["act_dim"])
+            else:
+                action = self.agent.act(self.obs, self.rng)
+                check_action(action, self.step)
+            next_obs, reward, terminated, truncated, _ = call_env(env_id, self.env.step, self.scaler.to_env(action))
+        except EnvFailure as exc:
+            self.step -= 1
+            raise EnvFailure(f"{exc} (at step {self.step + 1:,})", exc.details) from None
         # next_obs is the true last observation even at a truncation: the target bootstraps from it
         self.buffer.add(self.obs, action, reward, next_obs, terminated)
         self.ep_return += float(reward)
@@ -220,9 +228,16 @@ class Trainer:
 
     def _evaluate(self, rate: float) -> dict:
         """Evaluate the deterministic policy; its progress row (best.npz saved on a new best)."""
-        returns = evaluate(
-            lambda o: self.agent.act(o, deterministic=True), self.eval_env, self.scaler, self.config.eval_episodes
-        )
+        try:
+            returns = evaluate(
+                lambda o: self.agent.act(o, deterministic=True),
+                self.eval_env,
+                self.scaler,
+                self.config.eval_episodes,
+                env_id=self.config.env,
+            )
+        except EnvFailure as exc:  # the step is done: the run saves it, without this evaluation
+            raise EnvFailure(f"{exc} (in the evaluation at step {self.step:,})", exc.details) from None
         self.last_eval = float(returns.mean())
         row = {  # the columns of ``_columns``: progress.csv orders them
             "step": self.step,
@@ -254,6 +269,25 @@ class Trainer:
             f"aced train --resume {self.run_dir}",
             signals.exit_code,
         )
+
+    @contextlib.contextmanager
+    def _saving_on_env_failure(self):
+        """An env that fails mid-run: save what the run has done, then stop with how to resume (as a signal
+        does, with the env's error and exit code 2)."""
+        try:
+            yield
+        except EnvFailure as exc:
+            if self.step == 0:  # nothing to save: config.json alone, which only --force overwrites
+                raise EnvFailure(
+                    f"{exc}; no step was done, so nothing was saved: run the same command again with --force",
+                    exc.details,
+                ) from None
+            self.save()
+            raise EnvFailure(
+                f"{exc}; saved step {self.step:,} to {self.run_dir / 'checkpoint.npz'}; resume with: "
+                f"aced train --resume {shlex.quote(str(self.run_dir))}",
+                exc.details,
+            ) from None
 
     @contextlib.contextmanager
     def _tensorboard(self):
