@@ -127,6 +127,33 @@ def test_without_a_working_gl_backend_it_says_what_to_install(hopper, tmp_path):
     assert not vd.backend_works("nosuchgl")
 
 
+@pytest.mark.parametrize("value", ["glx", "EGL"])
+def test_a_mujoco_gl_that_mujoco_takes_and_gymnasiums_renderer_does_not_is_one_sentence(
+    value, hopper, tmp_path, capsys, monkeypatch
+):
+    """MuJoCo reads glx (as glfw) and EGL (as egl), so a GL context of MuJoCo's alone makes them; the
+    renderer the env uses stops at them (an AttributeError of its finalizer after its RuntimeError)."""
+    monkeypatch.setenv("MUJOCO_GL", value)
+    assert main(["eval", str(hopper), "--episodes", "1", "--video", str(tmp_path / "x.mp4")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(
+        f"aced: error: MUJOCO_GL={value} cannot render here (Gymnasium's MuJoCo renderer takes only glfw, egl, osmesa)"
+    )
+    assert err.count("\n") == 1 and list(tmp_path.iterdir()) == []
+
+
+def test_glfw_without_a_display_is_one_sentence(hopper, tmp_path, capsys, monkeypatch):
+    """GLFW makes MuJoCo's GL context without a display, and MuJoCo's render context then fails."""
+    for name in ("DISPLAY", "WAYLAND_DISPLAY"):
+        monkeypatch.delenv(name, raising=False)
+    monkeypatch.setenv("MUJOCO_GL", "glfw")
+    monkeypatch.setenv("PYOPENGL_PLATFORM", "glfw")
+    assert main(["eval", str(hopper), "--episodes", "1", "--video", str(tmp_path / "x.mp4")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("aced: error: MUJOCO_GL=glfw cannot render here") and err.count("\n") == 1
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_a_backend_the_user_chose_is_kept_when_it_renders(gl, monkeypatch):
     chosen = next(b for b in vd.BACKENDS if vd.backend_works(b))  # tests/test_bad_options.py: one that does not
     monkeypatch.setenv("MUJOCO_GL", chosen)

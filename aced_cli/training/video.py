@@ -2,7 +2,7 @@
 
 Gymnasium's MuJoCo renderer reads ``MUJOCO_GL`` when it makes its first GL context, so the
 backend is chosen (by trying each in a short subprocess, where a failure cannot harm this
-process) before an env renders. MP4 goes through imageio's ffmpeg plugin, GIF through
+process, with the renderer the env uses) before an env renders. MP4 goes through imageio's ffmpeg plugin, GIF through
 Pillow: the optional extra ``aced-cli[video]``.
 """
 
@@ -29,7 +29,18 @@ INSTALL_GL = (
 # MuJoCo's own list (mujoco/rendering/classic/gl_context.py): any other value stops its import on Linux
 MUJOCO_GL_VALUES = ("egl", "osmesa", "glfw", "glx", "enable", "enabled", "on", "true", "1")
 MUJOCO_GL_OFF = ("disable", "disabled", "off", "false", "0")
-_PROBE = "import mujoco\nctx = mujoco.GLContext(16, 16)\nctx.make_current()\nctx.free()\n"
+# Gymnasium's MuJoCo renderer (gymnasium/envs/mujoco/mujoco_rendering.py) takes fewer, as written: not glx, not EGL
+RENDERER_GL_VALUES = ("glfw", "egl", "osmesa")
+# a frame of a one-geom model through that renderer: a backend that makes a GL context but no MuJoCo
+# render context (glfw without a display) fails here, not in the first episode
+_PROBE = (
+    "import mujoco\n"
+    "from gymnasium.envs.mujoco.mujoco_rendering import OffScreenViewer\n"
+    "model = mujoco.MjModel.from_xml_string('<mujoco><worldbody><geom size=\"1\"/></worldbody></mujoco>')\n"
+    "viewer = OffScreenViewer(model, mujoco.MjData(model), 16, 16)\n"
+    "viewer.render('rgb_array')\n"
+    "viewer.close()\n"
+)
 
 
 class VideoError(AcedError, ValueError):
@@ -56,12 +67,16 @@ def choose_gl_backend() -> str:
     chosen = os.environ.get("MUJOCO_GL")
     if chosen:
         check_gl_variable()
-        if not _renders(dict(os.environ)):  # tried as the user set it, PYOPENGL_PLATFORM too
-            working = next((b for b in BACKENDS if b != chosen.strip().lower() and backend_works(b)), None)
-            if working is None:
-                raise VideoError(f"MUJOCO_GL={chosen} cannot render here, and {INSTALL_GL}")
-            raise VideoError(f"MUJOCO_GL={chosen} cannot render here: unset it and aced picks {working}, which does")
-        return chosen
+        if chosen not in RENDERER_GL_VALUES:  # MuJoCo takes it, Gymnasium's renderer stops at it
+            why = f"cannot render here (Gymnasium's MuJoCo renderer takes only {', '.join(RENDERER_GL_VALUES)})"
+        elif not _renders(dict(os.environ)):  # tried as the user set it, PYOPENGL_PLATFORM too
+            why = "cannot render here"
+        else:
+            return chosen
+        working = next((b for b in BACKENDS if b != chosen and backend_works(b)), None)
+        if working is None:
+            raise VideoError(f"MUJOCO_GL={chosen} {why}, and {INSTALL_GL}")
+        raise VideoError(f"MUJOCO_GL={chosen} {why}: unset it and aced picks {working}, which does")
     for name in BACKENDS:
         if backend_works(name):
             os.environ["MUJOCO_GL"] = name
