@@ -131,6 +131,17 @@ def test_a_constructor_that_raises_is_named_with_its_traceback(tmp_path, capsys)
     assert not (tmp_path / "run").exists()
 
 
+def test_a_close_that_raises_is_named_with_its_traceback(tmp_path, capsys):
+    code, _, err = run(capsys, *train_args("toy_envs:AcedBrokenClose-v0", tmp_path / "run"))
+    assert_sentence_then_env_traceback(
+        code,
+        err,
+        "environment 'toy_envs:AcedBrokenClose-v0': close() raised OSError: the robot's port is already closed",
+        "toy_envs.py",
+        "OSError: the robot's port is already closed",
+    )
+
+
 @pytest.mark.parametrize(
     "env, space",
     [

@@ -93,7 +93,18 @@ class AcedFailingEnv(AcedToyEnv):
         return super().step(action)
 
 
-for _id, _entry in (("AcedBrokenInit-v0", AcedBrokenInitEnv), ("AcedFailing-v0", AcedFailingEnv)):
+class AcedBrokenCloseEnv(AcedToyEnv):
+    """An env whose ``close`` raises."""
+
+    def close(self):
+        raise OSError("the robot's port is already closed")
+
+
+for _id, _entry in (
+    ("AcedBrokenInit-v0", AcedBrokenInitEnv),
+    ("AcedFailing-v0", AcedFailingEnv),
+    ("AcedBrokenClose-v0", AcedBrokenCloseEnv),
+):
     if _id not in gym.registry:
         gym.register(id=_id, entry_point=_entry, max_episode_steps=5)
 _register("AcedToyMatrixActions-v0", action_low=-np.ones((2, 2)), action_high=np.ones((2, 2)))

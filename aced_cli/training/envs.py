@@ -209,7 +209,7 @@ def env_spaces(env_id: str) -> dict:
     try:
         return space_signature(env)
     finally:
-        env.close()
+        call_env(env_id, env.close)
 
 
 def env_rng_state(env) -> dict:

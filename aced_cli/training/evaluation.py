@@ -107,7 +107,7 @@ def evaluate_checkpoint(
             returns, lengths, frames = vd.record(policy.normalized, env, scaler, episodes, every, seed, env_id=env_id)
         except vd.VideoError as exc:
             raise vd.VideoError(f"environment '{env_id}' {exc}") from None
-        env.close()  # frees the GL context now, while the modules its finalizer needs are alive
+        call_env(env_id, env.close)  # frees the GL context now, while the modules its finalizer needs are alive
         vd.write(video.path, frames, render_fps / every)
         recorded = {
             "file": str(video.path),
