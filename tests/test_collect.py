@@ -96,16 +96,22 @@ def test_a_dry_run_copies_nothing(sweep, tmp_path, capsys):
         (["{tmp}", "{out}"], "no run folders (with a config.json) in"),
         (["{sweep}", "{sweep}/results"], "is inside"),
         (["{sweep}", "{file}"], "is a file, not a folder to copy runs into"),
+        # a destination that holds the source: the copies would sit beside the runs, each read twice
+        (["{sweep}/Pendulum-v1", "{sweep}"], "sweep holds {sweep}/Pendulum-v1: the copies would sit beside"),
+        (["{sweep}", "{root}"], "holds {sweep}: the copies would sit beside the runs, and aced report would read"),
+        (["{sweep}/Pendulum-v1/dm-power-0.25/s0", "{sweep}/Pendulum-v1"], "copy them to a folder outside it"),
     ],
 )
 def test_bad_collect_input_is_one_sentence(args, message, sweep, tmp_path, capsys):
     empty = tmp_path / "empty"
     empty.mkdir()
     (tmp_path / "file").write_text("x")
-    fill = dict(tmp=empty, out=tmp_path / "results", sweep=sweep, file=tmp_path / "file")
+    fill = dict(tmp=empty, out=tmp_path / "results", sweep=sweep, file=tmp_path / "file", root=tmp_path)
+    before = files_under(tmp_path)
     assert main(["collect", *(a.format(**fill) for a in args)]) == 2
     err = capsys.readouterr().err
-    assert message in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert message.format(**fill) in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert files_under(tmp_path) == before  # nothing copied
 
 
 def test_a_results_tree_fills_a_new_sweep_folder_that_the_sweep_counts_as_finished(tmp_path, capsys, monkeypatch):

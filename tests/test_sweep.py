@@ -292,3 +292,27 @@ def test_jobs_with_a_ray_cluster_changes_nothing_and_is_said_to(tmp_path, capsys
     assert main([*args, "--out", str(tmp_path / "b"), "--ray", "local", "--jobs", "1"]) == 0
     assert main([*args, "--out", str(tmp_path / "c"), "--ray", "auto"]) == 0
     assert "warning" not in capsys.readouterr().err
+
+
+def test_a_sweep_into_a_run_folder_and_a_run_into_a_sweep_folder_are_refused(tmp_path, capsys):
+    """Each would nest one inside the other: the sweep's runs inside a run, or a run's files beside a
+    sweep's runs, which its report then reads as one more run."""
+    out = tmp_path / "sw"
+    assert _sweep(out, "--variants", "sac", "--seeds", "1") == 0
+    run = out / "Pendulum-v1" / "sac" / "s0"
+    before = {p: p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()}
+    capsys.readouterr()
+    assert _sweep(run, "--variants", "sac", "--seeds", "1") == 2
+    err = capsys.readouterr().err
+    assert err == (
+        f"aced: error: --out {run} is a run folder (it holds the config.json of aced train), not a sweep folder: "
+        "give the sweep a folder of its own\n"
+    )
+    for force in ([], ["--force"]):
+        assert main(["train", "--env", "Pendulum-v1", *TINY, "--out", str(out), "--quiet", *force]) == 2
+        err = capsys.readouterr().err
+        assert err == (
+            f"aced: error: {out} is a sweep folder (it holds a sweep.json), not a run folder: train into a folder "
+            "of its own (the sweep's runs are the folders below it)\n"
+        )
+    assert {p: p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()} == before

@@ -8,7 +8,8 @@ the two small files, at the same relative path (``<env>/<variant>/s<seed>``), wh
 - a run not yet finished stays where it is (it is counted, not copied);
 - a run already there with the same two files is left alone;
 - an unfinished or unreadable copy there (one copied by hand while the run still ran) is replaced;
-- a finished run there whose files differ is never overwritten: a warning names both folders.
+- a finished run there whose files differ is never overwritten: a warning names both folders;
+- a destination that holds the source is refused: the copies would be found beside the runs again.
 
 The same command sets up a new sweep folder from a results tree: ``aced collect results/table3
 SWEEP`` copies the finished runs in, and ``aced sweep --out SWEEP`` then counts them as finished and
@@ -24,11 +25,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..errors import warn
+from ..errors import AcedError, warn
 from ..files import atomic_write, write_error
 from .runs import Run, find_runs, read_run
 
 SMALL_FILES = ("progress.csv", "config.json")  # in the order they are written: config.json makes a run
+
+
+class CollectError(AcedError, ValueError):
+    """A collect that cannot start, with one sentence saying why."""
 
 
 @dataclass
@@ -51,6 +56,11 @@ def collect(source: str | Path, into: str | Path, dry_run: bool = False) -> Coll
     """Copy config.json and progress.csv of every finished run under ``source`` to the same relative
     path under ``into`` (see the module's docstring for what is copied, left or kept)."""
     source, into = Path(source), Path(into)
+    if source.resolve().is_relative_to(into.resolve()):
+        raise CollectError(
+            f"{into} holds {source}: the copies would sit beside the runs, and aced report would read each "
+            "twice; copy them to a folder outside it"
+        )
     done = Collected([], [], [], [], [])
     for run in find_runs([source]):
         if not run.finished:

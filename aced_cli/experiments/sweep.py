@@ -12,6 +12,7 @@ records the grid in sweep.json.
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -173,7 +174,13 @@ def totals(specs: list[RunSpec], history: list) -> Totals:
 
 
 def lock(out: Path):
-    """Hold OUT/.lock for the sweep's lifetime, so that two sweeps never run into one folder."""
+    """Hold OUT/.lock for the sweep's lifetime, so that two sweeps never run into one folder; a run
+    folder is refused (its runs would sit inside another run)."""
+    if os.path.isfile(out / "config.json"):  # what marks a run folder (runs.find_runs); a sweep's has none
+        raise SweepError(
+            f"--out {out} is a run folder (it holds the config.json of aced train), not a sweep folder: "
+            "give the sweep a folder of its own"
+        )
     return folder_lock(
         out, f"another aced sweep is running into {out}; wait for it or stop it", SweepError, kind="sweep folder"
     )

@@ -66,7 +66,15 @@ def prepare_run_dir(run_dir: Path, force: bool = False) -> Path:
 
 def run_folder_lock(run_dir: Path):
     """Hold RUN/.lock while a run trains into it: a second ``aced train`` (or a sweep) on the same
-    folder is refused instead of interleaving its checkpoints with this one's."""
+    folder is refused instead of interleaving its checkpoints with this one's. A sweep's folder is
+    refused first: the sweep's own lock is that folder's .lock, and its runs are the folders below."""
+    # sweep.json: what aced sweep writes into its folder (experiments/grid.py), and no run does; os.path
+    # answers False for a name too long, which the lock then says
+    if os.path.isfile(Path(run_dir) / "sweep.json"):
+        raise RunError(
+            f"{run_dir} is a sweep folder (it holds a sweep.json), not a run folder: train into a folder of "
+            "its own (the sweep's runs are the folders below it)"
+        )
     return folder_lock(
         run_dir, f"another process is training into {run_dir}; wait for it or stop it", RunError, kind="run folder"
     )
