@@ -1,5 +1,5 @@
-"""Gymnasium environments: making them (``module:EnvId`` too), checking spaces, and the
-one affine map between the agent's [-1, 1] actions and the env's bounds."""
+"""Gymnasium environments: making them (``module:EnvId`` too), checking spaces, the env's own errors
+as one sentence (``call_env``), and the one affine map between the agent's [-1, 1] actions and the env's bounds."""
 
 from __future__ import annotations
 
@@ -35,12 +35,12 @@ class EnvFailure(EnvError):
 # what the env's own code may raise that becomes an EnvFailure: all but KeyboardInterrupt, which stops
 # a command as Ctrl-C does (a run's loop sees SIGINT as a flag, never as this exception)
 ENV_CODE_ERRORS = (Exception, SystemExit)
-# the frames above the env's own in its traceback: ours and importlib's, then Gymnasium's (its make, its wrappers)
+# the frames above the env's own in its traceback: ours and importlib's (and Gymnasium's: see env_failure)
 _CALLERS = (f"{Path(__file__).parents[1]}{os.sep}", f"{Path(importlib.__file__).parent}{os.sep}", "<frozen importlib")
 
 
 def env_failure(env_id: str, call: str, exc: BaseException) -> EnvFailure:
-    """The EnvFailure of ``exc``, raised by the env's code in ``call`` ("step()", "making it", ...): the
+    """The EnvFailure of ``exc``, raised by the env's code in ``call`` ("step()", "gymnasium.make()", ...): the
     error's first line in the sentence, and below it its traceback from the env's first frame."""
     import gymnasium
 
