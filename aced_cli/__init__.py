@@ -8,6 +8,12 @@ action = policy(obs)
 
 __version__ = "0.1.0"
 
+from .training import runtime as _runtime  # noqa: E402  (light: no NumPy)
+
+# before anything loads NumPy: an OPENBLAS_CORETYPE this CPU cannot run would stop the process with SIGILL
+# at the first matrix product (runtime.py says which and why)
+_runtime.leave_out_unrunnable_kernels()
+
 from . import kernels as _kernels  # noqa: E402
 
 # nn.py and ged.py are plain NumPy. With numba installed (aced-cli[fast]) and ACED_NUMBA not 0,

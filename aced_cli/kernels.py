@@ -27,10 +27,12 @@ import numpy as np
 from .ged import EPS, PowerPhi
 
 ENV_SWITCH = "ACED_NUMBA"  # "0" turns the kernels off
+_OFF, _ON = ("0", "false", "no", "off"), ("", "1", "true", "yes", "on")
 
 _loaded: SimpleNamespace | None = None
 _tried = False
-_enabled = os.environ.get(ENV_SWITCH, "1").strip().lower() not in ("0", "false", "no", "off")
+_switch = os.environ.get(ENV_SWITCH, "1")
+_enabled = _switch.strip().lower() not in _OFF
 
 
 def get() -> SimpleNamespace | None:
@@ -60,6 +62,16 @@ def backend() -> str:
 def enabled() -> bool:
     """Whether the kernels are switched on (they run only if numba is installed too)."""
     return _enabled
+
+
+def switch_problem() -> str | None:
+    """The sentence for an ACED_NUMBA that was neither on nor off when the package loaded (read as on), else None."""
+    if _switch.strip().lower() in _OFF + _ON:
+        return None
+    return (
+        f"{ENV_SWITCH}={_switch} is neither off ({', '.join(_OFF)}) nor on ({', '.join(_ON[1:])}): read as on, "
+        "the numba kernels running where numba is installed"
+    )
 
 
 def available() -> bool:

@@ -11,6 +11,7 @@ from rich.console import Console
 
 from aced_cli.cli import main
 from aced_cli.experiments import blas_kernels
+from aced_cli.training import runtime
 from aced_cli.training.runtime import get_blas_threads
 
 pytestmark = pytest.mark.skipif(
@@ -94,3 +95,32 @@ def test_the_options_of_the_other_measurements_change_nothing_and_are_said_to(mo
         f"aced: warning: {flag} changes nothing with --blas-kernels, which times the update's matmuls alone (ignored)"
         for flag in ("--steps", "--updates", "--no-memory")
     ]
+
+
+LACKED = [k for k in runtime.KERNEL_NEEDS if k not in runtime.kernels_this_cpu_runs(runtime.cpu_flags() or set())]
+
+
+@pytest.mark.long
+@pytest.mark.skipif(runtime.cpu_flags() is None or not LACKED, reason="needs a kernel set this CPU lacks")
+def test_the_kernel_sets_this_cpu_runs_are_said(monkeypatch, capsys):
+    """A set whose instructions the CPU lacks (AVX-512 on an AVX2 CPU) is named without its child dying,
+    and one sentence says which sets run here."""
+    monkeypatch.setattr(blas_kernels, "CANDIDATES", ("Nehalem", LACKED[-1]))
+    assert main(["bench", "--blas-kernels", "--env", "Pendulum-v1", "--threads", "1", "--json"]) == 0
+    found = json.loads(capsys.readouterr().out)
+    rows = {row["kernels"]: row for row in found["kernels"]}
+    lacks = " and ".join(
+        runtime._INSTRUCTIONS[f] for f in runtime.KERNEL_NEEDS[LACKED[-1]] if f not in runtime.cpu_flags()
+    )
+    assert rows[LACKED[-1]] == {"kernels": LACKED[-1], "error": f"needs {lacks}, which this CPU lacks (SIGILL)"}
+    assert found["this_cpu"] == f"This CPU runs the kernel sets Nehalem, not {LACKED[-1]}."
+
+
+def test_the_sentence_of_the_sets_this_cpu_runs():
+    def found(*rows):
+        return {"kernels": [{"kernels": blas_kernels.DEFAULT, "ran": "Haswell", "seconds": 1.0}, *rows]}
+
+    ok = {"kernels": "Zen", "ran": "Haswell", "seconds": 1.0}
+    assert blas_kernels.runs_here(found(ok)) == "This CPU runs every kernel set timed (Zen)."
+    bad = [{"kernels": k, "error": "stopped by SIGILL (an instruction this CPU lacks)"} for k in ("SkylakeX", "X")]
+    assert blas_kernels.runs_here(found(ok, *bad)) == "This CPU runs the kernel sets Zen, not SkylakeX, X."

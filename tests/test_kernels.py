@@ -311,3 +311,24 @@ def test_float64_work_never_loads_numba():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_an_environment_switch_neither_on_nor_off_is_said_and_read_as_on(tmp_path):
+    args = ["sweep", "--envs", "Pendulum-v1", "--variants", "sac", "--seeds", "1", "--dry-run", "--out"]
+    proc = subprocess.run(
+        [sys.executable, "-m", "aced_cli", *args, str(tmp_path / "sw")],
+        env={**os.environ, kernels.ENV_SWITCH: "maybe"},
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0 and "Pendulum-v1/sac/s0" in proc.stdout
+    assert proc.stderr == (
+        "aced: warning: ACED_NUMBA=maybe is neither off (0, false, no, off) nor on (1, true, yes, on): "
+        "read as on, the numba kernels running where numba is installed\n"
+    )
+    code = "from aced_cli import kernels; print(kernels.enabled())"
+    for value, on in (("maybe", True), ("Off", False), (" yes ", True)):
+        env = {**os.environ, kernels.ENV_SWITCH: value}
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+        assert out.stdout.strip() == str(on)

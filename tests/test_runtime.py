@@ -1,13 +1,16 @@
 """Process-level speed settings: the flush-to-zero mode, the BLAS thread setter, and
 process_settings, which the entry points apply."""
 
+import os
 import platform
+import subprocess
 import sys
 
 import numpy as np
 import pytest
 
 from aced_cli import nn
+from aced_cli.training import runtime
 from aced_cli.training.runtime import flush_denormals, get_blas_threads, process_settings, set_blas_threads
 
 SUBNORMAL = np.float32(1e-39)  # below float32's smallest normal, 1.18e-38
@@ -76,3 +79,59 @@ def test_process_settings_set_the_threads_for_the_process_and_flush_within_the_b
     finally:
         if before is not None:
             set_blas_threads(before)
+
+
+def _sweep_dry_run(tmp_path, **env):
+    """``aced sweep --dry-run`` in a process of its own, with ``env`` added to its environment: what the
+    variables do is decided as the package loads."""
+    args = ["sweep", "--envs", "Pendulum-v1", "--variants", "sac", "--seeds", "1", "--dry-run"]
+    return subprocess.run(
+        [sys.executable, "-m", "aced_cli", *args, "--out", str(tmp_path / "sw")],
+        env={**os.environ, "ACED_NUMBA": "0", **env},
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+X86 = platform.machine().lower() in ("x86_64", "amd64")
+
+
+@pytest.mark.skipif(not X86, reason="OPENBLAS_CORETYPE's names are of x86-64 kernel sets")
+def test_an_openblas_coretype_openblas_does_not_know_is_said(tmp_path):
+    proc = _sweep_dry_run(tmp_path, OPENBLAS_CORETYPE="Bogus")
+    assert proc.returncode == 0 and "Pendulum-v1/sac/s0" in proc.stdout
+    assert proc.stderr == (
+        "aced: warning: OPENBLAS_CORETYPE=Bogus names no kernel set of OpenBLAS (such as Nehalem, Sandybridge, "
+        "Haswell, Zen, SkylakeX, Cooperlake): it runs its own pick\n"
+    )
+    assert _sweep_dry_run(tmp_path, OPENBLAS_CORETYPE="haswell").stderr == ""  # OpenBLAS takes any case
+
+
+LACKED = [k for k in runtime.KERNEL_NEEDS if k not in runtime.kernels_this_cpu_runs(runtime.cpu_flags() or set())]
+
+
+@pytest.mark.skipif(not X86 or runtime.cpu_flags() is None or not LACKED, reason="needs a set this CPU lacks")
+def test_a_kernel_set_this_cpu_cannot_run_is_left_out_and_said_instead_of_a_sigill(tmp_path):
+    """Before, the process died of SIGILL at ged.py's import, with no word (AVX-512 sets on an AVX2 CPU)."""
+    name = LACKED[-1]
+    proc = _sweep_dry_run(tmp_path, OPENBLAS_CORETYPE=name)
+    assert proc.returncode == 0 and "Pendulum-v1/sac/s0" in proc.stdout
+    runs = runtime.kernels_this_cpu_runs(runtime.cpu_flags())
+    assert proc.stderr.startswith(f"aced: warning: OPENBLAS_CORETYPE={name} needs ")
+    assert proc.stderr.endswith(
+        f", which this CPU lacks (it runs {', '.join(runs[:-1])} and {runs[-1]}: aced bench --blas-kernels): "
+        "left out, so OpenBLAS runs its own pick\n"
+    )
+    assert proc.stderr.count("\n") == 1
+    # a program that loaded NumPy first has OpenBLAS running the set already: an error to read, not a SIGILL
+    code = "import numpy, aced_cli"
+    lib = subprocess.run(
+        [sys.executable, "-c", code], env={**os.environ, "OPENBLAS_CORETYPE": name}, capture_output=True, text=True
+    )
+    assert lib.returncode == 1
+    assert (
+        lib.stderr.strip()
+        .splitlines()[-1]
+        .startswith(f"aced_cli.training.runtime.KernelSetError: OPENBLAS_CORETYPE={name} needs ")
+    )

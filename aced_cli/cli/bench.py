@@ -52,10 +52,12 @@ def bench(
         with mujoco_gl_errors():
             found = kernel_choice.compare(env, threads=threads, progress=say)
         if as_json:
-            print(json.dumps({**found, "advice": kernel_choice.advice(found)}, indent=2))
+            said = {"advice": kernel_choice.advice(found), "this_cpu": kernel_choice.runs_here(found)}
+            print(json.dumps({**found, **said}, indent=2))
         else:
             console().print(kernel_choice.table(found))
-            console().print(kernel_choice.advice(found), highlight=False, markup=False)
+            for sentence in (kernel_choice.runs_here(found), kernel_choice.advice(found)):
+                console().print(sentence, highlight=False, markup=False)
         return
     with mujoco_gl_errors():
         results = benchmark.run(

@@ -51,6 +51,7 @@ def sweep(
     from ..experiments.variants import GROUPS, PRESETS, VariantError, parse_train_flags, parse_variants
     from ..training.config import cap_threads, usable_cores
     from ..training.display import console as make_console
+    from ..training.runtime import check_environment
     from ..training.tensorboard import require as require_tensorboard
     from .common import on_command_line
 
@@ -61,6 +62,7 @@ def sweep(
         for name, members in GROUPS.items():
             console.print(f"{name:<15} group: {', '.join(members)}", markup=False, soft_wrap=True)
         return
+    check_environment()  # the runs inherit this process's environment
     try:
         common = parse_train_flags(list(ctx.args), where="the options for every run")
         chosen = parse_variants(variants)

@@ -5,10 +5,11 @@ hosts this project ran on, the pick was not the fastest for the update's small m
 thread: AVX-512 kernels took 0.72x the time on an Intel Xeon, and on an AMD EPYC the Sandybridge
 kernels ran one thread 2.2x as fast as the Haswell ones it picked (docs/performance.md). The
 variable is read once, when the library loads, so each kernel is timed in a process of its own
-(``probe``); one whose instructions the CPU lacks dies there, not here. What is timed is the matmul
-ceiling of the default update (``bench.matmul_ceiling``: its matmuls alone, at its shapes and
-layouts), the best of ``rounds`` rounds that visit every kernel in turn. Names that run the same
-kernels (OpenBLAS says which it runs) share one figure.
+(``probe``); one whose instructions the CPU lacks is reported from there (aced_cli leaves out, as it
+loads, a set ``runtime.KERNEL_NEEDS`` says this CPU cannot run; any other dies of SIGILL there, not
+here). What is timed is the matmul ceiling of the default update (``bench.matmul_ceiling``: its
+matmuls alone, at its shapes and layouts), the best of ``rounds`` rounds that visit every kernel in
+turn. Names that run the same kernels (OpenBLAS says which it runs) share one figure.
 """
 
 from __future__ import annotations
@@ -32,9 +33,12 @@ AS_FAST = 0.97  # a kernel must take less than this fraction of the pick's time 
 def probe(obs_dim: int, act_dim: int, repeats: int) -> dict:
     """In the process of one kernel: the kernels OpenBLAS runs and the seconds of the update's matmuls."""
     from ..training.config import TrainConfig
-    from ..training.runtime import machine
+    from ..training.runtime import kernels_left_out, machine
     from .bench import matmul_ceiling
 
+    lacks = kernels_left_out()
+    if lacks is not None:  # aced_cli took OPENBLAS_CORETYPE out as it loaded: the set would die of SIGILL here
+        return {"error": f"needs {lacks}, which this CPU lacks (SIGILL)"}
     seconds = matmul_ceiling(TrainConfig(), obs_dim, act_dim, repeats=repeats)["seconds"]
     return {"ran": machine()["blas_kernels"], "seconds": seconds}
 
@@ -126,6 +130,16 @@ def advice(results: dict) -> str:
         f"{results['use']} takes {row['vs_pick']:.2f}x the time of OpenBLAS's pick ({pick}): run "
         f"OPENBLAS_CORETYPE={results['use']} aced train ... (or aced sweep ...) on this machine."
     )
+
+
+def runs_here(results: dict) -> str:
+    """One sentence: the kernel sets timed that this CPU runs, and those it cannot."""
+    named = [row for row in results["kernels"] if row["kernels"] != DEFAULT]
+    good = [row["kernels"] for row in named if "error" not in row]
+    bad = [row["kernels"] for row in named if "error" in row]
+    if not bad:
+        return f"This CPU runs every kernel set timed ({', '.join(good) or 'only its own pick'})."
+    return f"This CPU runs the kernel sets {', '.join(good) or 'none'}, not {', '.join(bad)}."
 
 
 def table(results: dict):

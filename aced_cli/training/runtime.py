@@ -6,16 +6,20 @@ the calling thread, which the training loop sets around itself (``Trainer.run``)
 the numbers a run computes. Environment variables only work before NumPy is imported; these
 call the libraries' own setters through ctypes (as threadpoolctl does for BLAS), without extra
 dependencies. The floating-point mode is set through the C library's fenv functions the same way.
+The variables that choose kernels (OPENBLAS_CORETYPE, ACED_NUMBA) are checked here too: a command warns
+of a value that does not do what it says (``check_environment``).
 """
 
 from __future__ import annotations
 
 import contextlib
 import ctypes
+import os
 import platform
 import re
 import sys
 
+from ..errors import AcedError
 from .config import check_threads
 
 _SETTERS = (
@@ -42,6 +46,113 @@ _CONFIGS = (
     "openblas_get_config64_",
     "openblas_get_config",
 )
+
+
+# OpenBLAS's x86-64 kernel sets: the names OPENBLAS_CORETYPE takes, in any case (its driver/others/dynamic.c).
+# OpenBLAS reads the variable once, as NumPy loads it, and runs its own pick for a name it does not know.
+KERNEL_SETS = (
+    "Katmai", "Coppermine", "Northwood", "Prescott", "Banias", "Atom", "Core2", "Penryn", "Dunnington",
+    "Nehalem", "Athlon", "Opteron", "Opteron_SSE3", "Barcelona", "Nano", "Sandybridge", "Bobcat", "Bulldozer",
+    "Piledriver", "Haswell", "Steamroller", "Excavator", "Zen", "SkylakeX", "Cooperlake", "SapphireRapids",
+)  # fmt: skip
+# The instructions (as /proc/cpuinfo names them) that the float32 products of the sets ``aced bench
+# --blas-kernels`` times need: on a CPU without them the first product stops the process with SIGILL
+# (SkylakeX and Cooperlake on an AMD EPYC with AVX2: docs/performance.md). SapphireRapids is left out: the
+# OpenBLAS of NumPy 2.4 does not take the name and runs its own pick.
+KERNEL_NEEDS = {
+    "Nehalem": ("sse4_2",),
+    "Sandybridge": ("avx",),
+    "Haswell": ("avx2", "fma"),
+    "Zen": ("avx2", "fma"),
+    "SkylakeX": ("avx512f",),
+    "Cooperlake": ("avx512f",),
+}
+_INSTRUCTIONS = {"sse4_2": "SSE4.2", "avx": "AVX", "avx2": "AVX2", "fma": "FMA", "avx512f": "AVX-512"}
+
+
+class KernelSetError(AcedError, ValueError):
+    """An OPENBLAS_CORETYPE this CPU cannot run, found once NumPy has loaded it, with one sentence saying why."""
+
+
+def cpu_flags() -> set[str] | None:
+    """The instruction sets the CPU reports (/proc/cpuinfo's flags), None where the OS does not say."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                key, _, value = line.partition(":")
+                if key.strip() == "flags":
+                    return set(value.split())
+    except OSError:
+        pass
+    return None
+
+
+def kernels_this_cpu_runs(flags: set[str]) -> list[str]:
+    """Of the kernel sets whose instructions are known (``KERNEL_NEEDS``), those this CPU has all of."""
+    return [name for name, needs in KERNEL_NEEDS.items() if flags.issuperset(needs)]
+
+
+def _x86() -> bool:
+    return platform.machine().lower() in ("x86_64", "amd64")
+
+
+def _lacking(value: str) -> tuple[str, set[str]] | None:
+    """The instructions this CPU lacks (as a reader names them: "AVX-512") of the kernel set ``value``
+    names, with the CPU's flags; None where it has them, or where nobody here knows."""
+    name = next((k for k in KERNEL_NEEDS if k.lower() == value.strip().lower()), None)
+    flags = cpu_flags() if name is not None and _x86() else None
+    if flags is None or flags.issuperset(KERNEL_NEEDS[name]):
+        return None
+    return " and ".join(_INSTRUCTIONS[f] for f in KERNEL_NEEDS[name] if f not in flags), flags
+
+
+def _cannot_run(value: str, lacks: str, flags: set[str]) -> str:
+    """The sentence for an OPENBLAS_CORETYPE whose instructions ``lacks`` this CPU lacks, naming those it runs."""
+    runs = kernels_this_cpu_runs(flags) or ["none of them"]
+    shown = ", ".join(runs[:-1]) + " and " + runs[-1] if len(runs) > 1 else runs[0]
+    return f"OPENBLAS_CORETYPE={value} needs {lacks}, which this CPU lacks (it runs {shown}: aced bench --blas-kernels)"
+
+
+_left_out: dict[str, tuple[str, set[str]]] = {}  # the OPENBLAS_CORETYPE taken out at import: what the CPU lacks
+
+
+def leave_out_unrunnable_kernels() -> None:
+    """Take an OPENBLAS_CORETYPE this CPU cannot run out of the environment before NumPy loads OpenBLAS, so
+    that OpenBLAS runs its own pick instead of stopping the process with SIGILL at its first product
+    (ged.py makes one at import); ``check_environment`` says so when a command starts. Run by
+    ``aced_cli/__init__.py``; where NumPy has loaded OpenBLAS already, a KernelSetError instead."""
+    value = os.environ.get("OPENBLAS_CORETYPE", "")
+    lacking = _lacking(value) if value else None
+    if lacking is None:
+        return
+    if "numpy" in sys.modules:
+        raise KernelSetError(f"{_cannot_run(value, *lacking)}: unset it before the process starts")
+    del os.environ["OPENBLAS_CORETYPE"]
+    _left_out[value] = lacking
+
+
+def kernels_left_out() -> str | None:
+    """The instructions this CPU lacks of the OPENBLAS_CORETYPE taken out at import, if one was."""
+    return next((lacks for lacks, _ in _left_out.values()), None)
+
+
+def check_environment() -> None:
+    """Warn of the environment variables aced reads (OPENBLAS_CORETYPE, ACED_NUMBA) set to a value that does
+    not do what it says; the commands that compute call it as they start."""
+    from .. import kernels
+    from ..errors import warn
+
+    for value, lacking in _left_out.items():
+        warn(f"{_cannot_run(value, *lacking)}: left out, so OpenBLAS runs its own pick")
+    value = os.environ.get("OPENBLAS_CORETYPE", "").strip()
+    if value and _x86() and value.lower() not in {k.lower() for k in KERNEL_SETS}:
+        warn(
+            f"OPENBLAS_CORETYPE={value} names no kernel set of OpenBLAS (such as {', '.join(KERNEL_NEEDS)}): "
+            "it runs its own pick"
+        )
+    why = kernels.switch_problem()
+    if why is not None:
+        warn(why)
 
 
 def _openblas_libs() -> list[ctypes.CDLL]:
@@ -162,6 +273,7 @@ def process_settings(threads: int = 0):
     The thread count is checked here, where every command's count reaches the BLAS library.
     """
     check_threads(threads)
+    check_environment()
     if threads:
         set_blas_threads(threads)
     keep_freed_memory()
