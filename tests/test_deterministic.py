@@ -512,3 +512,112 @@ def test_a_setting_another_algorithm_owns_changes_nothing_the_run_computes(algo,
 
     a, b = after_two_updates(given), after_two_updates(changed)
     assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a), name
+
+
+# ---------------------------------------------------------------------------
+# Values no run can use, from the command line or a checkpoint
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--policy-delay", "100000000000000000000"], "--policy-delay must be at most 9,223,372,036,854,775,807"),
+        (["--target-policy-noise", "1e300"], "--target-policy-noise must be at most 1,000"),
+        (["--target-noise-clip", "1e308"], "--target-noise-clip must be at most 1,000"),
+        (["--exploration-noise", "1e300"], "--exploration-noise must be at most 1,000"),
+    ],
+)
+def test_a_td3_value_beyond_any_run_is_one_sentence_before_the_run(args, message, tmp_path, capsys):
+    """1e20 overflowed the delay's counter inside the first update; 1e300 leaked numpy's overflow warning."""
+    code = main(["train", "--algo", "td3", *args, *TINY, "--out", str(tmp_path / "run")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.startswith("aced: error: ") and err.count("\n") == 1 and message in err, err
+    assert not (tmp_path / "run").exists()
+
+
+def _damaged_copy(td3_run, tmp_path, damage) -> tuple:
+    """A copy of the TD3 run whose checkpoint.npz ``damage(arrays, meta)`` edited."""
+    import shutil
+
+    from aced_cli.training.checkpoint import save_npz
+
+    run = tmp_path / "run"
+    shutil.copytree(td3_run[2], run)
+    arrays, meta = load_npz(run / "checkpoint.npz")
+    damage(arrays, meta)
+    save_npz(run / "checkpoint.npz", arrays, meta)
+    return run, meta["step"]
+
+
+@pytest.mark.parametrize(
+    "key, value, message",
+    [
+        ("target_noise_clip", "abc", 'has unreadable settings: the setting "target_noise_clip" is "abc", not a number'),
+        ("policy_delay", 2.5, 'the setting "policy_delay" is 2.5, not a whole number'),
+        ("policy_delay", 10**20, "cannot build: --policy-delay must be at most 9,223,372,036,854,775,807"),
+        ("policy_delay", 0, "cannot build: --policy-delay must be at least 1"),
+        ("target_policy_noise", 1e300, "cannot build: --target-policy-noise must be at most 1,000"),
+        ("algo", "ppo", "cannot build: unknown algorithm 'ppo'"),
+    ],
+)
+def test_a_checkpoint_setting_no_run_can_use_is_one_sentence_naming_the_file(
+    key, value, message, td3_run, tmp_path, capsys
+):
+    run, step = _damaged_copy(td3_run, tmp_path, lambda arrays, meta: meta["config"].update({key: value}))
+    for args in (["train", "--resume", run, "--steps", step + 10, "--quiet"], ["eval", run / "checkpoint.npz"]):
+        code = main([str(a) for a in args])
+        err = capsys.readouterr().err
+        assert code == 2 and err.count("\n") == 1 and "Traceback" not in err, (args, err)
+        assert err.startswith(f"aced: error: {run / 'checkpoint.npz'} ") and message in err, (args, err)
+
+
+@pytest.mark.parametrize(
+    "damage, message",
+    [
+        (lambda arrays: arrays.pop("updates"), "'updates' is missing"),
+        (lambda arrays: arrays.update(updates=arrays["updates"].astype(np.float64)), "'updates' holds float64 values"),
+        (lambda arrays: arrays.update({"qf_opt/t": arrays["qf_opt/t"].astype(float)}), "'qf_opt/t' holds float64"),
+    ],
+    ids=["updates-missing", "updates-float", "adam-t-float"],
+)
+def test_a_td3_counter_missing_or_stored_as_a_float_is_refused_on_resume(damage, message, td3_run, tmp_path, capsys):
+    """Read as int(...) before, a float counter resumed without a word; a missing one read as "shape ()"."""
+    run, step = _damaged_copy(td3_run, tmp_path, lambda arrays, meta: damage(arrays))
+    code = main(["train", "--resume", str(run), "--steps", str(step + 10), "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1, err
+    assert f"--resume {run}: its checkpoint.npz does not match its own metadata: {message}" in err, err
+
+
+# ---------------------------------------------------------------------------
+# TD3's own option that changes nothing
+
+
+def test_the_noise_clip_without_smoothing_noise_changes_nothing_and_is_warned(tmp_path, capsys):
+    given = dataclasses.replace(
+        DEFAULTS, algo="td3", target_policy_noise=0.0, hidden=(8, 8), batch_size=16, policy_delay=1
+    )
+    changed = dataclasses.replace(given, target_noise_clip=0.05)
+    assert "target_noise_clip" in inert_settings(changed) and canonical(changed) == canonical(given)
+    assert "target_noise_clip" not in inert_settings(dataclasses.replace(changed, target_policy_noise=0.2))
+
+    def after_two_updates(config):
+        rng = np.random.default_rng(3)
+        algorithm = agents.make_agent(config, OBS_DIM, ACT_DIM, rng)
+        for seed in (1, 2):
+            b = make_batch(seed, batch=16)
+            algorithm.update(Batch(*(np.asarray(x, dtype=np.float32) for x in b)), rng)
+        return algorithm.state_dict()
+
+    a, b = after_two_updates(given), after_two_updates(changed)
+    assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
+
+    code = main(
+        ["train", "--algo", "td3", "--target-policy-noise", "0", "--target-noise-clip", "0.05", *TINY,
+         "--out", str(tmp_path / "run")]
+    )  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 0 and err == (
+        "aced: warning: --target-noise-clip clips the target policy noise; it means nothing with "
+        "--target-policy-noise 0 (ignored)\n"
+    )

@@ -17,6 +17,9 @@ from .. import nn
 from ..errors import AcedError
 from .buffer import Batch
 
+# the most steps a run takes and updates it counts: its counters (Adam's t, TD3's updates) are int64
+MAX_COUNT = 2**63 - 1
+
 
 class SettingsError(AcedError, ValueError):
     """Settings an algorithm cannot be built from, with one sentence saying why (``training.config``
@@ -115,8 +118,8 @@ class Algorithm(ABC):
         return out
 
     def load_state_dict(self, state: dict[str, np.ndarray], weights_only: bool = False) -> None:
-        """Copy a ``state_dict`` in (only the policy with ``weights_only``); every name and shape is
-        checked before anything is overwritten."""
+        """Copy a ``state_dict`` in (only the policy with ``weights_only``); every name, shape and dtype
+        is checked before anything is overwritten (a cast would train on other numbers without a word)."""
         networks = self.networks()
         if weights_only:
             networks = {"actor": networks["actor"]}
@@ -125,14 +128,12 @@ class Algorithm(ABC):
             check_like(prefix, params, loaded[prefix])
         if not weights_only:
             for name, arr in self.scalars().items():
-                if np.shape(state.get(name)) != arr.shape:
-                    raise ValueError(f"'{name}' has shape {np.shape(state.get(name))}, expected {arr.shape}")
+                check_array(name, state.get(name), arr)
             opt_states = {name: nn.unflatten(name, state) for name in self.optimizers()}
             for name, opt in self.optimizers().items():
                 check_like(f"{name}/m", opt.m, nn.unflatten("m", opt_states[name]))
                 check_like(f"{name}/v", opt.v, nn.unflatten("v", opt_states[name]))
-                if "t" not in opt_states[name]:
-                    raise ValueError(f"'{name}/t' is missing")
+                check_array(f"{name}/t", opt_states[name].get("t"), opt.state_dict()["t"])
         for prefix, params in networks.items():
             for k, arr in loaded[prefix].items():
                 params[k][...] = arr
@@ -144,9 +145,18 @@ class Algorithm(ABC):
 
 
 def check_like(prefix: str, params: dict, loaded: dict) -> None:
-    """Refuse ``loaded`` unless it holds the arrays of ``params``, by name and shape."""
+    """Refuse ``loaded`` unless it holds the arrays of ``params``, by name, shape and dtype."""
     if loaded.keys() != params.keys():
         raise ValueError(f"'{prefix}' holds arrays {sorted(loaded)}, expected {sorted(params)}")
     for k, arr in loaded.items():
-        if arr.shape != params[k].shape:
-            raise ValueError(f"'{prefix}/{k}' has shape {arr.shape}, expected {params[k].shape}")
+        check_array(f"{prefix}/{k}", arr, params[k])
+
+
+def check_array(name: str, arr: np.ndarray | None, like: np.ndarray) -> None:
+    """Refuse ``arr`` (None: not in the file) unless it has the shape and dtype of ``like``."""
+    if arr is None:
+        raise ValueError(f"'{name}' is missing")
+    if arr.shape != like.shape:
+        raise ValueError(f"'{name}' has shape {arr.shape}, expected {like.shape}")
+    if arr.dtype != like.dtype:
+        raise ValueError(f"'{name}' holds {arr.dtype} values, expected {like.dtype}")

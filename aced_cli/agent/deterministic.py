@@ -18,14 +18,23 @@ import numpy as np
 
 from .. import nn
 from .actors import DeterministicActor, standard_normal
-from .base import Algorithm, SettingsError
+from .base import MAX_COUNT, Algorithm, SettingsError
 from .buffer import Batch
 from .critics import Critics
+
+# of a noise's std or clip, in units of half the action range: 500 times the width of the box [-1, 1], where
+# a std of 1,000 leaves fewer than 0.1% of the noisy actions off a clip (from about 1e38 float32 overflows)
+MAX_NOISE = 1000.0
 
 
 def _check_noise(flag: str, value: float) -> None:
     if not (value >= 0 and math.isfinite(value)):
         raise SettingsError(f"{flag} must be a finite number >= 0 (in units of half the action range), got {value}")
+    if value > MAX_NOISE:
+        raise SettingsError(
+            f"{flag} must be at most {MAX_NOISE:,g} (in units of half the action range: 500 times the width of "
+            f"the action box), got {value:g}"
+        )
 
 
 class DeterministicActorCritic(Algorithm):
@@ -143,6 +152,21 @@ class TD3(DeterministicActorCritic):
             raise SettingsError(
                 f"--policy-delay must be at least 1 (1: the actor moves at every update), got {config.policy_delay}"
             )
+        if config.policy_delay > MAX_COUNT:  # the updates counter it divides is an int64
+            raise SettingsError(
+                f"--policy-delay must be at most {MAX_COUNT:,} (the most updates a run counts), "
+                f"got {config.policy_delay:,}"
+            )
+
+    @classmethod
+    def inert_settings(cls, config) -> dict[str, str]:
+        """``--target-noise-clip`` without a smoothing noise to clip."""
+        inert = {}
+        if config.target_policy_noise == 0:
+            inert["target_noise_clip"] = (
+                "--target-noise-clip clips the target policy noise; it means nothing with --target-policy-noise 0"
+            )
+        return inert
 
     def update(self, batch: Batch, rng: np.random.Generator, diagnostics: bool = False) -> dict[str, float]:
         """1. both critics towards the clipped double-Q target of the smoothed target action; every

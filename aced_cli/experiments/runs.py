@@ -10,11 +10,10 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..training.config import DEFAULTS, ConfigError, TrainConfig, canonical, stored_settings, validate
+from ..training.config import ConfigError, TrainConfig, canonical, stored_value, validate
 from ..training.folder import RunFolderError, read_progress, recorded_machines
 
 # settings that do not change what a run learns: runs that differ only in these are seeds of one variant
@@ -56,37 +55,13 @@ def checkpoint_step(path: Path) -> int | None:
     return step if isinstance(step, int) and not isinstance(step, bool) and step >= 0 else None
 
 
-_KINDS = {
-    bool: "true or false",
-    int: "a whole number",
-    float: "a number",
-    str: "a string",
-    tuple: "a list of whole numbers",
-}
-
-
 def checked_setting(name: str, value, where) -> object:
-    """A setting read from JSON (a config.json, a sweep.json), of the type its default has:
-    RunFolderError naming it and ``where`` it was if not."""
-    want = type(getattr(DEFAULTS, name))
-    whole = isinstance(value, int) and not isinstance(value, bool)
-    if want is tuple:
-        ok = isinstance(value, (list, tuple)) and all(isinstance(h, int) and not isinstance(h, bool) for h in value)
-        value = tuple(value) if ok else value
-    elif want is float:
-        ok = (whole or isinstance(value, float)) and math.isfinite(value)
-        value = float(value) if ok else value
-    elif want is int:
-        ok = whole
-    elif want is str:
-        ok = isinstance(value, str) and value.isprintable()
-    else:
-        ok = isinstance(value, want)
-    if not ok:
-        shown = json.dumps(value)
-        shown = shown if len(shown) <= 40 else shown[:37] + "..."
-        raise RunFolderError(f'{where}: the setting "{name}" is {shown}, not {_KINDS[want]}')
-    return value
+    """A setting read from JSON (a config.json, a sweep.json), of the type its default has
+    (``config.stored_value``): RunFolderError naming it and ``where`` it was if not."""
+    try:
+        return stored_value(name, value)
+    except ConfigError as exc:
+        raise RunFolderError(f"{where}: {exc}") from None
 
 
 def read_config(path: Path) -> TrainConfig:
@@ -123,12 +98,10 @@ def settings_of(path: Path, data) -> TrainConfig:
     if not isinstance(settings, dict):
         what = "" if isinstance(data, dict) else " at its top level"
         raise RunFolderError(f'{file} has no "config" object of settings{what}')
-    known = {f.name for f in dataclasses.fields(TrainConfig)}
-    checked = {}
-    for name, value in stored_settings(settings).items():
-        if name in known:  # others are settings of another version: left out, as TrainConfig.from_dict does
-            checked[name] = checked_setting(name, value, file)
-    config = TrainConfig(**checked)
+    try:
+        config = TrainConfig.from_dict(settings)  # settings of another version are left out
+    except ConfigError as exc:
+        raise RunFolderError(f"{file}: {exc}") from None
     try:
         # its length and threads are how a run was made (NOT_ALGORITHMIC), not what it is: a run shorter
         # than its warm-up (a test's) is still read, and its threads are not for this machine to judge

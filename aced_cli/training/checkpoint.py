@@ -129,27 +129,37 @@ def load_buffer(run_dir: Path, step: int) -> dict:
     raise ValueError(f"{' and '.join(found)}, checkpoint.npz from step {step}")
 
 
-def load_agent_checkpoint(path: str | Path, weights_only: bool = False):
-    """(agent, meta) rebuilt from a checkpoint, every array shape checked against its config."""
-    import numpy as np
-
-    from ..agent import make_agent
+def checkpoint_config(path: str | Path, meta: dict):
+    """The TrainConfig of a checkpoint's metadata, each setting checked for its type and its range as the
+    command line's are; CheckpointError naming the file otherwise."""
     from .config import ConfigError, TrainConfig, validate
 
-    arrays, meta = load_npz(path)
-    unknown = TrainConfig.unknown_settings(meta.get("config", {}))
+    settings = meta.get("config")
+    unknown = TrainConfig.unknown_settings(settings) if isinstance(settings, dict) else []
     if unknown:
         raise CheckpointError(
             f"{path} has settings this version of aced does not know ({', '.join(unknown)}); "
             "it was written by a newer aced-cli"
         )
     try:
-        config = TrainConfig.from_dict(meta["config"])
+        config = TrainConfig.from_dict(settings)
+    except ConfigError as exc:
+        raise CheckpointError(f"{path} has unreadable settings: {exc}") from None
+    try:
         validate(config)
     except ConfigError as exc:
         raise CheckpointError(f"{path} holds a run this version of aced cannot build: {exc}") from None
-    except (KeyError, TypeError, ValueError) as exc:
-        raise CheckpointError(f"{path} has unreadable settings: {exc}") from None
+    return config
+
+
+def load_agent_checkpoint(path: str | Path, weights_only: bool = False):
+    """(agent, meta) rebuilt from a checkpoint, every array's shape and dtype checked against its config."""
+    import numpy as np
+
+    from ..agent import make_agent
+
+    arrays, meta = load_npz(path)
+    config = checkpoint_config(path, meta)
     try:
         spaces = meta["spaces"]
         agent = make_agent(config, spaces["obs_dim"], spaces["act_dim"], np.random.default_rng(0))

@@ -7,6 +7,7 @@ its text. ``aced train``'s options and a sweep's inline variants are built from 
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import os
 from dataclasses import dataclass, field
@@ -191,12 +192,12 @@ class TrainConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> TrainConfig:
-        """The settings of a config.json or a checkpoint, older ones (``RENAMED``) included."""
+        """The settings of a config.json or a checkpoint, older ones (``RENAMED``) included, each of its
+        default's type (``stored_value``); the keys of other versions are left out."""
+        if not isinstance(d, dict):
+            raise ConfigError(f"not an object of settings but {json.dumps(d)[:40]}")
         known = {f.name for f in dataclasses.fields(cls)}
-        d = {k: v for k, v in stored_settings(d).items() if k in known}
-        if "hidden" in d:
-            d["hidden"] = tuple(int(h) for h in d["hidden"])
-        return cls(**d)
+        return cls(**{k: stored_value(k, v) for k, v in stored_settings(d).items() if k in known})
 
 
 RENAMED = {"n": "n_samples"}  # old name -> new, for run folders and checkpoints written before
@@ -210,6 +211,39 @@ def stored_settings(d: dict) -> dict:
     ``BEFORE_IT_EXISTED`` for a setting it predates; keys of other versions are kept for the caller to judge."""
     d = {RENAMED.get(k, k): v for k, v in d.items()}
     return {**BEFORE_IT_EXISTED, **d}
+
+
+_KINDS = {
+    bool: "true or false",
+    int: "a whole number",
+    float: "a number",
+    str: "a string",
+    tuple: "a list of whole numbers",
+}
+
+
+def stored_value(name: str, value):
+    """A setting read from JSON (a config.json, a checkpoint, a sweep.json) as the type its default has
+    (a whole number for a float setting, a list of widths as a tuple); ConfigError naming it if not."""
+    want = type(getattr(DEFAULTS, name))
+    whole = isinstance(value, int) and not isinstance(value, bool)
+    if want is tuple:
+        ok = isinstance(value, (list, tuple)) and all(isinstance(h, int) and not isinstance(h, bool) for h in value)
+        value = tuple(value) if ok else value
+    elif want is float:
+        ok = (whole or isinstance(value, float)) and math.isfinite(value)
+        value = float(value) if ok else value
+    elif want is int:
+        ok = whole
+    elif want is str:
+        ok = isinstance(value, str) and value.isprintable()
+    else:
+        ok = isinstance(value, want)
+    if not ok:
+        shown = json.dumps(value)
+        shown = shown if len(shown) <= 40 else shown[:37] + "..."
+        raise ConfigError(f'the setting "{name}" is {shown}, not {_KINDS[want]}')
+    return value
 
 
 _FIELDS = {f.name: f for f in dataclasses.fields(TrainConfig)}
@@ -280,6 +314,7 @@ def cap_threads(threads: int) -> int:
 def validate(config: TrainConfig) -> None:
     """Refuse settings that cannot make a run, with one sentence each."""
     from .. import agent
+    from ..agent.base import MAX_COUNT
 
     try:  # the policy, the samples, the regularizer and alpha: the agent layer's own settings
         agent.check_settings(config)
@@ -296,6 +331,10 @@ def validate(config: TrainConfig) -> None:
     for name, value in positive.items():
         if value < 1:
             raise ConfigError(f"{flag_of(name)} must be at least 1, got {value}")
+    if config.steps > MAX_COUNT:
+        raise ConfigError(
+            f"--steps must be at most {MAX_COUNT:,} (a run's update counters are 64-bit integers), got {config.steps:,}"
+        )
     if not config.hidden or any(h < 1 for h in config.hidden):
         raise ConfigError(f"--hidden must list positive layer widths, got {config.hidden}")
     if config.learning_starts < 0 or config.learning_starts > config.steps:

@@ -3,6 +3,7 @@ as the uninterrupted run would (``aced train --resume``)."""
 
 from __future__ import annotations
 
+import csv
 from dataclasses import replace
 from pathlib import Path
 
@@ -11,9 +12,8 @@ import numpy as np
 from ..errors import warn
 from ..files import remove_stale_temps
 from . import checkpoint
-from .config import TrainConfig
 from .envs import set_env_rng_state
-from .folder import RunError, count_rows, read_progress_strict, run_folder_lock
+from .folder import RunError, _line_numbers, _lines, _row, count_rows, read_progress_strict, run_folder_lock
 from .trainer import Trainer, TrainResult
 
 
@@ -39,7 +39,7 @@ def restore(
     state = meta.get("trainer")
     if state is None:
         raise RunError(f"--resume {run_dir}: its checkpoint.npz holds no trainer state")
-    config = TrainConfig.from_dict(meta["config"])
+    config = checkpoint.checkpoint_config(run_dir / "checkpoint.npz", meta)
     if steps is not None:
         config = replace(config, steps=steps)
     if threads:
@@ -56,6 +56,9 @@ def restore(
         )
     try:
         trainer.agent.load_state_dict(arrays)
+    except (ValueError, KeyError) as exc:
+        raise RunError(f"--resume {run_dir}: its checkpoint.npz does not match its own metadata: {exc}") from None
+    try:
         trainer.buffer.load_state_dict(checkpoint.load_buffer(run_dir, state["step"]))
     except (ValueError, KeyError) as exc:
         raise RunError(f"--resume {run_dir}: {exc}") from None
@@ -88,6 +91,10 @@ def resumed_evaluations(run_dir: Path, state: dict) -> list[dict]:
         rows = read_progress_strict(path, n)
         if len(rows) < n:
             warn(f"{path} holds {len(rows)} of the {n} evaluations of the checkpoint; the others are lost")
+    else:
+        replaced = replaced_rows(path, rows)
+        if replaced:
+            warn(replaced)
     if on_file > n:
         later = on_file - n
         warn(
@@ -95,6 +102,51 @@ def resumed_evaluations(run_dir: Path, state: dict) -> list[dict]:
             f"{'are' if later > 1 else 'is'} dropped; the resumed run evaluates there again"
         )
     return [dict(r) for r in rows]
+
+
+def replaced_rows(path: Path, rows: list[dict]) -> str | None:
+    """The sentence naming the lines of progress.csv that do not hold the checkpoint's ``rows`` (a damaged
+    or cut file), which the resume writes back from them; None where the file holds them all."""
+    if not rows:
+        return None
+    try:
+        lines, _ = _lines(path.read_bytes())
+    except FileNotFoundError:
+        lines = []
+    except OSError:  # a folder, or no permission: writing the file anew says so
+        return None
+    try:
+        header = next(csv.reader([lines[0].decode("utf-8-sig").rstrip("\r")])) if lines else []
+    except (UnicodeDecodeError, csv.Error):
+        header = []
+    replaced = [1] if lines and "step" not in header else []
+    numbered = [(number, raw) for number, raw in enumerate(lines[1:], start=2) if raw.strip()][: len(rows)]
+    for (number, raw), row in zip(numbered, rows):
+        if not (header and _holds(header, raw, row)):
+            replaced.append(number)
+    lacked = len(rows) - len(numbered)
+    back = f"the resume writes the checkpoint's {len(rows)} evaluations back"
+    if not lines:
+        return f"{path} is missing; {back}"
+    what = []
+    if replaced:
+        one = len(replaced) == 1
+        what.append(
+            f"line{'' if one else 's'} {_line_numbers(replaced)} did not hold the evaluation{'' if one else 's'} "
+            f"checkpoint.npz has for {'it' if one else 'them'}"
+        )
+    if lacked:
+        what.append(f"{lacked} evaluation{'s' * (lacked > 1)} {'were' if lacked > 1 else 'was'} missing")
+    return f"{path}: {' and '.join(what)} (a damaged or cut file); {back}" if what else None
+
+
+def _holds(header: list[str], raw: bytes, row: dict) -> bool:
+    """Whether a line of progress.csv reads as ``row`` (an empty cell as None, a number as written)."""
+    try:
+        read = _row(header, raw)
+    except (ValueError, csv.Error):
+        return False
+    return {k: v for k, v in read.items() if v is not None} == {k: v for k, v in row.items() if v is not None}
 
 
 def resume(
