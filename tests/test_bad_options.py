@@ -421,6 +421,31 @@ def test_a_checkpoint_with_non_finite_weights_is_refused_naming_the_array(bad, c
         load_policy(broken)
 
 
+@pytest.mark.parametrize("dtype", [np.int8, np.bool_, np.complex64, np.float16, np.float64])
+def test_a_checkpoint_with_weights_of_another_dtype_is_refused_naming_the_array(dtype, checkpoint, tmp_path, capsys):
+    """Cast on load, such weights evaluated and trained on other numbers without a word."""
+    import shutil
+
+    folder = tmp_path / "run"
+    shutil.copytree(checkpoint.parent, folder)
+    arrays, meta = load_npz(folder / "checkpoint.npz")
+    policy = arrays["actor/W0"]
+    for name in ("actor/W0", "qf/W1"):  # the policy, which eval loads, and a critic, which a resume loads too
+        arrays[name] = arrays[name].astype(dtype)
+    save_npz(folder / "checkpoint.npz", arrays, meta)
+    expected = f"'actor/W0' holds {np.dtype(dtype)} values, expected float32"
+    code, _, err = run(capsys, "eval", folder / "checkpoint.npz", "--episodes", "1")
+    assert_one_sentence(code, err, str(folder / "checkpoint.npz"), expected)
+    code, _, err = run(capsys, "train", "--resume", folder, "--steps", meta["step"] + 10, "--quiet")
+    assert_one_sentence(code, err, f"--resume {folder}: its checkpoint.npz", expected)
+    arrays["actor/W0"] = policy
+    save_npz(folder / "checkpoint.npz", arrays, meta)  # only the critic's is wrong: eval takes the policy alone
+    code, _, err = run(capsys, "train", "--resume", folder, "--steps", meta["step"] + 10, "--quiet")
+    assert_one_sentence(code, err, f"'qf/W1' holds {np.dtype(dtype)} values, expected float32")
+    with pytest.raises(CheckpointError, match="'qf/W1' holds"):
+        aced_cli.training.checkpoint.load_agent_checkpoint(folder / "checkpoint.npz")
+
+
 # ---------------------------------------------------------------------------
 # MUJOCO_GL set by the user
 
@@ -466,6 +491,7 @@ ABSURD = [
     (["train", "--steps", "1e20"], "--steps takes an integer, got '1e20'"),
     (["train", "--nope"], "No such option: --nope"),
     (["train", "--steps", "0"], "--steps must be at least 1"),
+    (["train", "--steps", "100000000000000000000"], "--steps must be at most 9,223,372,036,854,775,807"),
     (["train", "--lr", "inf"], "--lr must be a finite number > 0"),
     (["train", "--lr", "nan"], "--lr must be a finite number > 0"),
     (["train", "--target-std", "inf"], "--target-std must be in (0, 10]"),

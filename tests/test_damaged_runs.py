@@ -9,7 +9,9 @@ from pathlib import Path
 import pytest
 from test_report import SAC, write_run
 
+import aced_cli
 from aced_cli.cli import main
+from aced_cli.experiments.info import run_facts
 from aced_cli.training.folder import read_progress
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"
@@ -138,6 +140,47 @@ def test_a_checkpoint_that_is_a_folder_is_not_offered_for_a_resume(tmp_path, cap
     assert "not a readable checkpoint" in out and "aced train --resume" not in out
 
 
+@pytest.fixture(scope="module")
+def saved_run(tmp_path_factory) -> Path:
+    """A finished run with its checkpoint.npz and buffer.npz, evaluated at its last step."""
+    run = tmp_path_factory.mktemp("saved") / "run"
+    aced_cli.train(
+        env="Pendulum-v1", steps=60, learning_starts=30, eval_every=30, eval_episodes=1, hidden=(8, 8),
+        batch_size=16, quiet=True, out=run,
+    )  # fmt: skip
+    return run
+
+
+@pytest.mark.parametrize(
+    "name, damage, why",
+    [
+        ("checkpoint.npz", "cut", "{run}/checkpoint.npz is not a readable checkpoint"),
+        ("buffer.npz", "cut", "{run}/buffer.npz is not a readable replay buffer of the checkpoint's step 60"),
+        ("buffer.npz", "remove", "{run}/checkpoint.npz has no buffer.npz beside it (the replay buffer saved with it)"),
+    ],
+)
+@pytest.mark.parametrize("finished", [True, False])
+def test_a_damaged_checkpoint_or_buffer_is_named_not_reported_absent_or_resumable(
+    name, damage, why, finished, saved_run, tmp_path, capsys
+):
+    """A truncated checkpoint.npz read as "no checkpoint.npz here"; a truncated buffer.npz as resumable."""
+    run = tmp_path / "run"
+    shutil.copytree(saved_run, run)
+    if damage == "cut":
+        (run / name).write_bytes((run / name).read_bytes()[:2000])
+    else:
+        (run / name).unlink()
+    if not finished:
+        data = json.loads((run / "config.json").read_text())
+        data["config"]["steps"] = 1000
+        write_config(run, data)
+    code, out, err = cli(capsys, "info", run)
+    assert code == 0 and err == []
+    resume = dict(run_facts(run))["resume"]
+    assert resume == ("finished; it cannot train longer: " if finished else "no: ") + why.format(run=run)
+    assert "--resume" not in resume and "no checkpoint.npz and buffer.npz" not in resume
+
+
 def test_truncated_at_every_offset_a_real_progress_csv_reads_a_prefix_of_its_rows(tmp_path, capsys):
     """A crash may stop a write anywhere: what is read is always rows that were written (the last
     one whole but for its last cell), never a number cut short."""
@@ -251,6 +294,8 @@ def refused_by_every_reader(capsys, run, *words):
         ("gamma", 1.5, ["settings no run can have", "--gamma"]),
         ("alpha", "-1", ["settings no run can have", "--alpha"]),
         ("steps", 0, ["--steps must be at least 1"]),
+        ("policy_delay", 10**20, ["settings no run can have", "--policy-delay must be at most"]),
+        ("target_noise_clip", 1e308, ["settings no run can have", "--target-noise-clip must be at most 1,000"]),
     ],
 )
 def test_settings_of_the_wrong_type_or_that_no_run_can_have_are_refused(key, value, words, tmp_path, capsys):

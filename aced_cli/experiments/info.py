@@ -59,15 +59,35 @@ def _machine_text(machines: list[dict]) -> str:
 
 
 def _resume_text(run: Path, r) -> str:
-    saved = checkpoint_step(run) is not None
-    # the buffer saved with the checkpoint is buffer.npz, or buffer.next.npz where a save was cut short
-    buffered = saved and any((run / name).is_file() for name in ("buffer.npz", "buffer.next.npz"))
-    if r.finished and buffered:
-        return f"finished; to train longer: aced train --resume {run} --steps N"
+    why = _not_resumable(run)
     if r.finished:
+        if why is None:
+            return f"finished; to train longer: aced train --resume {run} --steps N"
+        if why:
+            return f"finished; it cannot train longer: {why}"
         return "finished; no checkpoint.npz and buffer.npz here to train it longer from"
-    if buffered:
+    if why is None:
         return f"yes, from step {r.step:,}: aced train --resume {run}"
-    if (run / "checkpoint.npz").exists() and not saved:
-        return f"no: {run / 'checkpoint.npz'} is not a readable checkpoint"
-    return "no: no checkpoint.npz and buffer.npz saved yet"
+    return f"no: {why or 'no checkpoint.npz and buffer.npz saved yet'}"
+
+
+def _not_resumable(run: Path) -> str | None:
+    """Why a resume of ``run`` would be refused: a file that is damaged, or "" where none is saved yet;
+    None when its checkpoint and the buffer saved with it read."""
+    from ..training.checkpoint import BUFFER, BUFFER_NEXT, CheckpointError, load_npz_meta
+
+    checkpoint = run / "checkpoint.npz"
+    step = checkpoint_step(run)
+    if step is None:
+        return f"{checkpoint} is not a readable checkpoint" if checkpoint.exists() else ""
+    # the buffer saved with the checkpoint is buffer.npz, or buffer.next.npz where a save was cut short
+    buffers = [run / name for name in (BUFFER_NEXT, BUFFER) if (run / name).exists()]
+    for buffer in buffers:
+        try:
+            if load_npz_meta(buffer, kind="aced-buffer").get("step") == step:
+                return None
+        except CheckpointError:
+            continue
+    if not buffers:
+        return f"{checkpoint} has no {BUFFER} beside it (the replay buffer saved with it)"
+    return f"{buffers[-1]} is not a readable replay buffer of the checkpoint's step {step:,}"
