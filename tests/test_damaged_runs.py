@@ -1,4 +1,4 @@
-"""Damaged run folders through aced info, report and plot: one sentence naming the file (exit 2),
+"""Damaged run folders through aced info, report, plot and a resume: one sentence naming the file (exit 2),
 or a warning saying what was skipped while the command goes on; never a traceback."""
 
 import json
@@ -241,6 +241,37 @@ def test_returns_beyond_float_range_are_drawn_without_a_traceback(tmp_path, caps
     for args in (["plot", tmp_path], ["plot", tmp_path, "--ci"], ["report", tmp_path], ["info", tmp_path / "s0"]):
         code, _, err = cli(capsys, *args)
         assert code == 0 and err == [], (args, err)
+
+
+@pytest.mark.parametrize(
+    "damage, said",
+    [
+        (lambda lines: lines.__setitem__(2, lines[2].replace(",", ";", 1)), "line 3 did not hold the evaluation"),
+        (lambda lines: lines.__setitem__(0, "st\udcffep" + lines[0][4:]), "lines 1-5 did not hold the evaluations"),
+        (lambda lines: lines.__delitem__(slice(3, None)), "2 evaluations were missing"),
+        (lambda lines: lines.clear(), "progress.csv is missing"),
+    ],
+    ids=["a-row", "the-header", "cut", "deleted"],
+)
+def test_a_resume_says_which_lines_of_a_damaged_progress_csv_it_writes_back(damage, said, tmp_path, capsys):
+    run = tmp_path / "run"
+    aced_cli.train(
+        env="Pendulum-v1", steps=400, learning_starts=50, eval_every=100, quiet=True, out=run,
+        hidden=(8, 8), batch_size=16, eval_episodes=1,
+    )  # fmt: skip
+    good = (run / "progress.csv").read_bytes()
+    lines = good.decode().split("\n")[:-1]
+    assert len(lines) == 5  # the header and 4 evaluations
+    damage(lines)
+    if lines:
+        (run / "progress.csv").write_bytes("".join(f"{line}\n" for line in lines).encode(errors="surrogateescape"))
+    else:
+        (run / "progress.csv").unlink()
+    assert main(["train", "--resume", str(run), "--steps", "450", "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"aced: warning: {run / 'progress.csv'}") and said in err, err
+    assert "the resume writes the checkpoint's 4 evaluations back" in err
+    assert (run / "progress.csv").read_bytes().startswith(good)  # written back whole, before the new session's rows
 
 
 # ---------------------------------------------------------------------------
