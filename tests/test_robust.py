@@ -3,6 +3,7 @@
 import csv
 import json
 import os
+import shlex
 import signal
 import subprocess
 import sys
@@ -234,7 +235,7 @@ def _start_training(out, steps=200_000):
 
 @pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_a_signal_saves_and_says_how_to_resume(sig, code, tmp_path):
-    out = tmp_path / "run"
+    out = tmp_path / "my run"  # a space: the resume line is quoted as a shell needs it
     proc = _start_training(out)
     deadline = time.time() + 60
     while not (out / "progress.csv").exists() and time.time() < deadline:
@@ -243,7 +244,9 @@ def test_a_signal_saves_and_says_how_to_resume(sig, code, tmp_path):
     proc.send_signal(sig)
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == code, stderr
-    assert f"aced train --resume {out}" in stderr and "Traceback" not in stderr
+    assert "Traceback" not in stderr
+    command = stderr.strip().splitlines()[-1].partition("resume with: ")[2]
+    assert shlex.split(command) == ["aced", "train", "--resume", str(out)], stderr
     _, meta = load_npz(out / "checkpoint.npz")
     step = meta["step"]
     assert 100 < step < 200_000

@@ -302,12 +302,13 @@ def test_a_sweep_into_a_run_folder_and_a_run_into_a_sweep_folder_are_refused(tmp
     run = out / "Pendulum-v1" / "sac" / "s0"
     before = {p: p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()}
     capsys.readouterr()
-    assert _sweep(run, "--variants", "sac", "--seeds", "1") == 2
-    err = capsys.readouterr().err
-    assert err == (
-        f"aced: error: --out {run} is a run folder (it holds the config.json of aced train), not a sweep folder: "
-        "give the sweep a folder of its own\n"
-    )
+    for dry in ([], ["--dry-run"]):  # a dry run too: it would show runs the sweep refuses to start
+        assert _sweep(run, "--variants", "sac", "--seeds", "1", *dry) == 2
+        err = capsys.readouterr().err
+        assert err == (
+            f"aced: error: --out {run} is a run folder (it holds the config.json of aced train), not a sweep "
+            "folder: give the sweep a folder of its own\n"
+        )
     for force in ([], ["--force"]):
         assert main(["train", "--env", "Pendulum-v1", *TINY, "--out", str(out), "--quiet", *force]) == 2
         err = capsys.readouterr().err

@@ -11,6 +11,7 @@ import sys
 import pytest
 
 from aced_cli.cli import main
+from aced_cli.experiments.launch import last_error
 from aced_cli.training.checkpoint import load_npz
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # so that `toy_envs` is importable
@@ -175,6 +176,9 @@ def test_a_step_that_raises_mid_run_saves_and_the_run_resumes_once_it_is_fixed(f
         "RuntimeError: the simulator lost its robot\n(on step call 250)",
     )
     assert load_npz(out / "checkpoint.npz")[1]["step"] == 239
+    # in a sweep, this is the run's log: the sweep's table shows the sentence, not the env's last line
+    (tmp_path / "run.log").write_text(err)
+    assert last_error(tmp_path / "run.log") == err.splitlines()[0]
     # still failing: the resume saves again where it fails, and says the same
     code, _, err = run(capsys, "train", "--resume", out, "--quiet")
     assert code == 2 and "(at step 240); saved step 239" in err.splitlines()[0]
@@ -271,3 +275,14 @@ def test_a_sweeps_preflight_names_the_env_that_fails(tmp_path, capsys):
     code, _, err = run(capsys, "sweep", "--envs", "toy_envs:AcedToyNoActions-v0", "--variants", "dm-power-0.25",
                        "--seeds", "1", "--out", out, "--dry-run")  # fmt: skip
     assert_one_sentence(code, err, "environment 'toy_envs:AcedToyNoActions-v0' has action space")
+
+
+def test_bench_on_an_env_whose_step_raises_names_it_and_no_resume(failing, capsys):
+    # bench times the loop in a folder it deletes after: the sentence offers no resume of it
+    failing.fail_at = 150
+    code, _, err = run(capsys, "bench", "--env", "toy_envs:AcedFailing-v0", "--steps", "200", "--no-memory")
+    first = err.splitlines()[0] if err else ""
+    assert code == 2 and first == (
+        "aced: error: environment 'toy_envs:AcedFailing-v0': step() raised RuntimeError: the simulator lost "
+        "its robot (at step 150)"
+    ), err

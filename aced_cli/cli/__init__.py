@@ -39,12 +39,14 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``aced`` command: an error a user can cause becomes one sentence and its
     exit code (2 for bad input, 3 for a diverged run, 130 or 143 for a signal)."""
     from ..errors import AcedWarning, one_line
+    from ..training.runtime import check_environment
 
     try:
         # not standalone: a usage error (unknown option, a value of the wrong type) is ours to print
         with warnings.catch_warnings():  # each AcedWarning as one line on stderr, every time
             warnings.simplefilter("always", AcedWarning)
             warnings.showwarning = one_line
+            check_environment()  # every command: the kernel sets and numba switch it runs with
             code = app(args=argv, prog_name="aced", standalone_mode=False)
     except SystemExit as exc:
         return exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)

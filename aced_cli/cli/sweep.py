@@ -51,7 +51,6 @@ def sweep(
     from ..experiments.variants import GROUPS, PRESETS, VariantError, parse_train_flags, parse_variants
     from ..training.config import cap_threads, usable_cores
     from ..training.display import console as make_console
-    from ..training.runtime import check_environment
     from ..training.tensorboard import require as require_tensorboard
     from .common import on_command_line
 
@@ -62,7 +61,6 @@ def sweep(
         for name, members in GROUPS.items():
             console.print(f"{name:<15} group: {', '.join(members)}", markup=False, soft_wrap=True)
         return
-    check_environment()  # the runs inherit this process's environment
     try:
         common = parse_train_flags(list(ctx.args), where="the options for every run")
         chosen = parse_variants(variants)
@@ -98,6 +96,7 @@ def sweep(
     refuse_inert_settings(chosen, common)
     if here:
         check_sweep_memory(specs)
+    sw.refuse_run_folder(out)  # before a dry run too, which shows what the sweep would run there
     if dry_run:
         for s in specs:
             inspect(s)

@@ -183,7 +183,7 @@ def env_steps_per_second(env_id: str, steps: int, warmup: int, config: TrainConf
         checkpoint_every=0,
     )
     with tempfile.TemporaryDirectory() as tmp:
-        trainer = Trainer(config, tmp, Console(quiet=True), quiet=True)
+        trainer = Trainer(config, tmp, Console(quiet=True), quiet=True, keep=False)  # a folder deleted after
         result = trainer.run()
     return {"steps_per_s": result.learning_steps_per_s, "steps": steps, "warmup": warmup}
 

@@ -6,10 +6,10 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 from pathlib import Path
 
 from ..errors import warn
+from ..files import atomic_write
 from ..training.config import DEFAULTS, RENAMED
 from ..training.folder import RunFolderError
 from .plan import SweepError
@@ -44,9 +44,7 @@ def write_grid(out: Path, envs, variants: list[Variant], seeds, common: dict) ->
         "variants": known,
         "common": {k: (list(x) if isinstance(x, tuple) else x) for k, x in common.items()},
     }
-    tmp = path.with_name(".sweep.json.tmp")
-    tmp.write_text(json.dumps(grid, indent=2))
-    os.replace(tmp, path)
+    atomic_write(path, json.dumps(grid, indent=2))  # a refused write is one sentence naming the file
 
 
 def known_variants(out: Path) -> list[Variant]:

@@ -3,11 +3,12 @@ wall time, and whether and how it resumes."""
 
 from __future__ import annotations
 
+import shlex
 from pathlib import Path
 
 from ..training.config import DEFAULTS, canonical, flag_of
 from ..training.display import sparkline
-from ..training.folder import describe_machine
+from ..training.folder import describe_machine, resume_command
 from .runs import checkpoint_step, read_run
 from .variants import format_value, label
 
@@ -39,7 +40,7 @@ def run_facts(run: Path) -> list[tuple[str, str]]:
     rows.append(("machine", _machine_text(r.machines)))
     rows.append(("resume", _resume_text(run, r)))
     if (run / "best.npz").is_file():
-        rows.append(("evaluate", f"aced eval {run / 'best.npz'}"))
+        rows.append(("evaluate", f"aced eval {shlex.quote(str(run / 'best.npz'))}"))
     defaults = DEFAULTS.to_dict()
     changed = [  # of the settings that change what the run computes (not --phi of a TD3 run)
         f"{flag_of(k)} {format_value(v)}"
@@ -62,12 +63,12 @@ def _resume_text(run: Path, r) -> str:
     why = _not_resumable(run)
     if r.finished:
         if why is None:
-            return f"finished; to train longer: aced train --resume {run} --steps N"
+            return f"finished; to train longer: {resume_command(run)} --steps N"
         if why:
             return f"finished; it cannot train longer: {why}"
         return "finished; no checkpoint.npz and buffer.npz here to train it longer from"
     if why is None:
-        return f"yes, from step {r.step:,}: aced train --resume {run}"
+        return f"yes, from step {r.step:,}: {resume_command(run)}"
     return f"no: {why or 'no checkpoint.npz and buffer.npz saved yet'}"
 
 

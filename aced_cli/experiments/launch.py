@@ -88,15 +88,15 @@ def execute(cmd: list[str], log: str, stop: threading.Event | None = None) -> tu
 
 
 def last_error(log: str | Path) -> str:
-    """The last line of a run's log that says what went wrong ("aced: ..." or a Python error)."""
+    """The line of a run's log that says what went wrong: its last "aced: ..." sentence (an error of the
+    user's env has the env's traceback below it), else its last Python error, else its last line."""
     try:
         lines = [ln.strip() for ln in Path(log).read_text(errors="replace").splitlines() if ln.strip()]
     except OSError:
         return ""
-    for ln in reversed(lines):
-        if ln.startswith("aced:") or re.match(r"^[A-Za-z_.]+(Error|Exception|Interrupt)\b", ln):
-            return ln
-    return lines[-1] if lines else ""
+    said = [ln for ln in lines if ln.startswith("aced:") and not ln.startswith("aced: warning:")]
+    raised = [ln for ln in lines if re.match(r"^[A-Za-z_.]+(Error|Exception|Interrupt)\b", ln)]
+    return (said or raised or lines or [""])[-1]
 
 
 # the plain progress lines of ``aced train`` in a log (training.display.Reporter): "step 1200/200000 ..."

@@ -74,8 +74,8 @@ def run(
     display.line(
         f"aced sweep: {len(specs)} runs, {len(specs) - len(todo)} done or blocked, "
         f"{resumed} to resume, {len(todo) - resumed} to start; "
-        + (f"Ray at {ray_address}" if ray_address else f"{jobs} local jobs")
-        + f" x {threads} threads"
+        + (f"Ray at {ray_address}" if ray_address else f"{jobs} local job{'s' * (jobs != 1)}")
+        + f" x {threads} thread{'s' * (threads != 1)}"
     )
     for s in specs:  # a finished or blocked run's files are never touched: say which and why
         if s.status == "skipped":
@@ -173,14 +173,19 @@ def totals(specs: list[RunSpec], history: list) -> Totals:
     return t
 
 
-def lock(out: Path):
-    """Hold OUT/.lock for the sweep's lifetime, so that two sweeps never run into one folder; a run
-    folder is refused (its runs would sit inside another run)."""
+def refuse_run_folder(out: Path) -> None:
+    """A run folder is no sweep's --out: its runs would sit inside another run."""
     if os.path.isfile(out / "config.json"):  # what marks a run folder (runs.find_runs); a sweep's has none
         raise SweepError(
             f"--out {out} is a run folder (it holds the config.json of aced train), not a sweep folder: "
             "give the sweep a folder of its own"
         )
+
+
+def lock(out: Path):
+    """Hold OUT/.lock for the sweep's lifetime, so that two sweeps never run into one folder (and never
+    into a run folder)."""
+    refuse_run_folder(out)
     return folder_lock(
         out, f"another aced sweep is running into {out}; wait for it or stop it", SweepError, kind="sweep folder"
     )

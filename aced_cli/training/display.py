@@ -5,6 +5,7 @@ the lines, is also what ``aced sweep`` shows its runs with."""
 from __future__ import annotations
 
 import os
+import shlex
 import time
 from collections.abc import Callable
 
@@ -239,7 +240,7 @@ def summary_table(result):
         ("time", f"{result.elapsed_s:.0f} s"),
         ("steps/s", f"{result.steps_per_s:.0f}"),
         ("run folder", str(result.run_dir)),
-        ("evaluate", f"aced eval {result.run_dir / best}"),
+        ("evaluate", f"aced eval {shlex.quote(str(result.run_dir / best))}"),
     ):
         table.add_row(name, value)
     return table

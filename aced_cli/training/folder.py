@@ -56,7 +56,7 @@ def prepare_run_dir(run_dir: Path, force: bool = False) -> Path:
     ``run_folder_lock``, which has already made the folder and written to it."""
     if (run_dir / "config.json").exists() and not force:
         raise RunError(
-            f"--out {run_dir} already holds a run; resume it with --resume {run_dir}, "
+            f"--out {run_dir} already holds a run; resume it with {resume_command(run_dir)}, "
             "choose another folder, or pass --force to overwrite it"
         )
     for stale in ("checkpoint.npz", "best.npz", "buffer.npz", "progress.csv"):
@@ -80,11 +80,16 @@ def run_folder_lock(run_dir: Path):
     )
 
 
+def resume_command(run_dir: Path) -> str:
+    """``aced train --resume RUN``, the folder quoted as a shell needs it (a path with spaces)."""
+    return f"aced train --resume {shlex.quote(str(run_dir))}"
+
+
 def resume_hint(run_dir: Path) -> str:
     """What to run once a run stopped short in ``run_dir`` can go on: its resume command, or, before its
     first checkpoint, its command again (with --force, since config.json is there)."""
     if (Path(run_dir) / "checkpoint.npz").exists():
-        return f"resume from its last checkpoint with: aced train --resume {shlex.quote(str(run_dir))}"
+        return f"resume from its last checkpoint with: {resume_command(run_dir)}"
     return "run the same command again with --force (no checkpoint was saved yet)"
 
 

@@ -138,7 +138,7 @@ def kernels_left_out() -> str | None:
 
 def check_environment() -> None:
     """Warn of the environment variables aced reads (OPENBLAS_CORETYPE, ACED_NUMBA) set to a value that does
-    not do what it says; the commands that compute call it as they start."""
+    not do what it says; ``aced`` calls it as any command starts."""
     from .. import kernels
     from ..errors import warn
 
@@ -273,7 +273,6 @@ def process_settings(threads: int = 0):
     The thread count is checked here, where every command's count reaches the BLAS library.
     """
     check_threads(threads)
-    check_environment()
     if threads:
         set_blas_threads(threads)
     keep_freed_memory()

@@ -10,7 +10,6 @@ from __future__ import annotations
 import contextlib
 import math
 import os
-import shlex
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -36,6 +35,7 @@ from .folder import (
     prepare_run_dir,
     progress_columns,
     resumable_writes,
+    resume_command,
     run_folder_lock,
     update_config,
     write_config,
@@ -75,11 +75,16 @@ class Trainer:
     episode (the interrupted one's transitions stay in the buffer, its return is not counted).
     """
 
-    def __init__(self, config: TrainConfig, run_dir: Path, console, quiet: bool = False, force: bool = False):
+    def __init__(
+        self, config: TrainConfig, run_dir: Path, console, quiet: bool = False, force: bool = False, keep: bool = True
+    ):
+        """``keep=False`` for a run folder that the caller deletes after (``aced bench``'s): a run stopped
+        short by a signal or its env is not saved, and its error names no resume command."""
         validate(config)
         if config.tensorboard:  # before the envs and the run folder: one sentence saying how to install it
             tensorboard.require()
         self.config, self.run_dir, self.console, self.quiet = config, Path(run_dir), console, quiet
+        self.keep = keep
         self.env = make_env(config.env)
         self.eval_env = make_env(config.env) if config.eval_every else None
         self.spaces = space_signature(self.env)
@@ -263,10 +268,12 @@ class Trainer:
 
     def _stop_on_signal(self, signals: Signals) -> None:
         """Save, then stop with how to resume and the signal's exit code."""
+        if not self.keep:
+            raise TrainingInterrupted(f"{signals.name} at step {self.step}", signals.exit_code)
         self.save()
         raise TrainingInterrupted(
             f"{signals.name} at step {self.step}: saved {self.run_dir / 'checkpoint.npz'}; resume with: "
-            f"aced train --resume {self.run_dir}",
+            f"{resume_command(self.run_dir)}",
             signals.exit_code,
         )
 
@@ -277,6 +284,8 @@ class Trainer:
         try:
             yield
         except EnvFailure as exc:
+            if not self.keep:
+                raise
             if self.step == 0:  # nothing to save: config.json alone, which only --force overwrites
                 raise EnvFailure(
                     f"{exc}; no step was done, so nothing was saved: run the same command again with --force",
@@ -285,7 +294,7 @@ class Trainer:
             self.save()
             raise EnvFailure(
                 f"{exc}; saved step {self.step:,} to {self.run_dir / 'checkpoint.npz'}; resume with: "
-                f"aced train --resume {shlex.quote(str(self.run_dir))}",
+                f"{resume_command(self.run_dir)}",
                 exc.details,
             ) from None
 
