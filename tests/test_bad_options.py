@@ -446,6 +446,21 @@ def test_a_checkpoint_with_weights_of_another_dtype_is_refused_naming_the_array(
         aced_cli.training.checkpoint.load_agent_checkpoint(folder / "checkpoint.npz")
 
 
+@pytest.mark.parametrize("name, dtype", [("obs", np.float64), ("rewards", np.int8), ("terminated", np.bool_)])
+def test_a_buffer_of_another_dtype_is_refused_naming_the_array(name, dtype, checkpoint, tmp_path, capsys):
+    """The replay buffer a resume loads is checked as the checkpoint is: cast, it would go on from other numbers."""
+    import shutil
+
+    folder = tmp_path / "run"
+    shutil.copytree(checkpoint.parent, folder)
+    arrays, meta = load_npz(folder / "buffer.npz", kind="aced-buffer")
+    arrays[name] = arrays[name].astype(dtype)
+    save_npz(folder / "buffer.npz", arrays, meta)
+    step = load_npz(folder / "checkpoint.npz")[1]["step"]
+    code, _, err = run(capsys, "train", "--resume", folder, "--steps", step + 10, "--quiet")
+    assert_one_sentence(code, err, f"--resume {folder}", f"'{name}' holds {np.dtype(dtype)} values, expected float32")
+
+
 # ---------------------------------------------------------------------------
 # MUJOCO_GL set by the user
 

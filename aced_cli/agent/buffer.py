@@ -71,6 +71,12 @@ class ReplayBuffer:
                     f"the saved buffer's '{name}' has shape {state[name].shape}, "
                     f"expected ({n}, {', '.join(map(str, target.shape[1:]))})"
                 )
+            if state[name].dtype != target.dtype:  # cast on load, a run would go on from other numbers
+                raise ValueError(
+                    f"the saved buffer's '{name}' holds {state[name].dtype} values, expected {target.dtype}"
+                )
+        if "pos" in state and state["pos"].dtype.kind not in "iu":
+            raise ValueError(f"the saved buffer's 'pos' holds {state['pos'].dtype} values, expected int64")
         full = n == self.capacity
         pos = int(state["pos"]) % self.capacity if full and "pos" in state else 0
         rows = (np.arange(n) + pos) % self.capacity

@@ -243,6 +243,51 @@ def count_rows(path: Path) -> int:
     return max(0, sum(1 for line in lines if line.strip()) - 1)
 
 
+def replaced_rows(path: Path, rows: list[dict]) -> str | None:
+    """The sentence naming the lines of progress.csv that do not hold the checkpoint's ``rows`` (a damaged
+    or cut file), which the resume writes back from them; None where the file holds them all."""
+    if not rows:
+        return None
+    try:
+        lines, _ = _lines(path.read_bytes())
+    except FileNotFoundError:
+        lines = []
+    except OSError:  # a folder, or no permission: writing the file anew says so
+        return None
+    try:
+        header = next(csv.reader([lines[0].decode("utf-8-sig").rstrip("\r")])) if lines else []
+    except (UnicodeDecodeError, csv.Error):
+        header = []
+    replaced = [1] if lines and "step" not in header else []
+    numbered = [(number, raw) for number, raw in enumerate(lines[1:], start=2) if raw.strip()][: len(rows)]
+    for (number, raw), row in zip(numbered, rows):
+        if not (header and _holds(header, raw, row)):
+            replaced.append(number)
+    lacked = len(rows) - len(numbered)
+    back = f"the resume writes the checkpoint's {len(rows)} evaluations back"
+    if not lines:
+        return f"{path} is missing; {back}"
+    what = []
+    if replaced:
+        one = len(replaced) == 1
+        what.append(
+            f"line{'' if one else 's'} {_line_numbers(replaced)} did not hold the evaluation{'' if one else 's'} "
+            f"checkpoint.npz has for {'it' if one else 'them'}"
+        )
+    if lacked:
+        what.append(f"{lacked} evaluation{'s' * (lacked > 1)} {'were' if lacked > 1 else 'was'} missing")
+    return f"{path}: {' and '.join(what)} (a damaged or cut file); {back}" if what else None
+
+
+def _holds(header: list[str], raw: bytes, row: dict) -> bool:
+    """Whether a line of progress.csv reads as ``row`` (an empty cell as None, a number as written)."""
+    try:
+        read = _row(header, raw)
+    except (ValueError, csv.Error):
+        return False
+    return {k: v for k, v in read.items() if v is not None} == {k: v for k, v in row.items() if v is not None}
+
+
 def _lines(data: bytes) -> tuple[list[bytes], bool]:
     """The lines of a progress.csv, and whether its last one is torn."""
     # aced train ends every row with a line ending: a last line without one is a write that a crash

@@ -3,7 +3,6 @@ as the uninterrupted run would (``aced train --resume``)."""
 
 from __future__ import annotations
 
-import csv
 from dataclasses import replace
 from pathlib import Path
 
@@ -13,7 +12,7 @@ from ..errors import warn
 from ..files import remove_stale_temps
 from . import checkpoint
 from .envs import set_env_rng_state
-from .folder import RunError, _line_numbers, _lines, _row, count_rows, read_progress_strict, run_folder_lock
+from .folder import RunError, count_rows, read_progress_strict, replaced_rows, run_folder_lock
 from .trainer import Trainer, TrainResult
 
 
@@ -102,51 +101,6 @@ def resumed_evaluations(run_dir: Path, state: dict) -> list[dict]:
             f"{'are' if later > 1 else 'is'} dropped; the resumed run evaluates there again"
         )
     return [dict(r) for r in rows]
-
-
-def replaced_rows(path: Path, rows: list[dict]) -> str | None:
-    """The sentence naming the lines of progress.csv that do not hold the checkpoint's ``rows`` (a damaged
-    or cut file), which the resume writes back from them; None where the file holds them all."""
-    if not rows:
-        return None
-    try:
-        lines, _ = _lines(path.read_bytes())
-    except FileNotFoundError:
-        lines = []
-    except OSError:  # a folder, or no permission: writing the file anew says so
-        return None
-    try:
-        header = next(csv.reader([lines[0].decode("utf-8-sig").rstrip("\r")])) if lines else []
-    except (UnicodeDecodeError, csv.Error):
-        header = []
-    replaced = [1] if lines and "step" not in header else []
-    numbered = [(number, raw) for number, raw in enumerate(lines[1:], start=2) if raw.strip()][: len(rows)]
-    for (number, raw), row in zip(numbered, rows):
-        if not (header and _holds(header, raw, row)):
-            replaced.append(number)
-    lacked = len(rows) - len(numbered)
-    back = f"the resume writes the checkpoint's {len(rows)} evaluations back"
-    if not lines:
-        return f"{path} is missing; {back}"
-    what = []
-    if replaced:
-        one = len(replaced) == 1
-        what.append(
-            f"line{'' if one else 's'} {_line_numbers(replaced)} did not hold the evaluation{'' if one else 's'} "
-            f"checkpoint.npz has for {'it' if one else 'them'}"
-        )
-    if lacked:
-        what.append(f"{lacked} evaluation{'s' * (lacked > 1)} {'were' if lacked > 1 else 'was'} missing")
-    return f"{path}: {' and '.join(what)} (a damaged or cut file); {back}" if what else None
-
-
-def _holds(header: list[str], raw: bytes, row: dict) -> bool:
-    """Whether a line of progress.csv reads as ``row`` (an empty cell as None, a number as written)."""
-    try:
-        read = _row(header, raw)
-    except (ValueError, csv.Error):
-        return False
-    return {k: v for k, v in read.items() if v is not None} == {k: v for k, v in row.items() if v is not None}
 
 
 def resume(
