@@ -280,9 +280,55 @@ def test_a_sweeps_preflight_names_the_env_that_fails(tmp_path, capsys):
 def test_bench_on_an_env_whose_step_raises_names_it_and_no_resume(failing, capsys):
     # bench times the loop in a folder it deletes after: the sentence offers no resume of it
     failing.fail_at = 150
-    code, _, err = run(capsys, "bench", "--env", "toy_envs:AcedFailing-v0", "--steps", "200", "--no-memory")
-    first = err.splitlines()[0] if err else ""
+    args = ["--steps", "200", "--updates", "1", "--no-memory"]
+    code, _, err = run(capsys, "bench", "--env", "toy_envs:AcedFailing-v0", *args)
+    first = next((line for line in err.splitlines() if line.startswith("aced: ")), "")  # after its progress lines
     assert code == 2 and first == (
         "aced: error: environment 'toy_envs:AcedFailing-v0': step() raised RuntimeError: the simulator lost "
         "its robot (at step 150)"
     ), err
+
+
+OLD_API = """
+import gymnasium as gym, numpy as np
+
+class Base(gym.Env):
+    observation_space = gym.spaces.Box(-1, 1, (3,), np.float32)
+    action_space = gym.spaces.Box(-1, 1, (1,), np.float32)
+    def reset(self, seed=None, options=None):
+        super().reset(seed=seed)
+        return np.zeros(3, np.float32), {}
+    def step(self, action):
+        return np.zeros(3, np.float32), 0.0, False, False, {}
+
+class ObsOnly(Base):  # Gym's old reset, without info
+    def reset(self, seed=None, options=None):
+        return super().reset(seed=seed)[0]
+
+class WideObs(Base):
+    def step(self, action):
+        return np.zeros(5, np.float32), 0.0, False, False, {}
+
+class NoReward(Base):
+    def step(self, action):
+        return np.zeros(3, np.float32), None, False, False, {}
+
+for name in ("ObsOnly", "WideObs", "NoReward"):
+    gym.register(f"{name}-v0", entry_point=f"aced_user_old_api:{name}", max_episode_steps=20)
+"""
+
+
+@pytest.mark.parametrize(
+    "env, said",
+    [
+        ("ObsOnly-v0", "reset() returned an ndarray, not Gymnasium's (observation, info)"),
+        ("WideObs-v0", "step() returned an observation of shape (5,), where its observation space has shape (3,)"),
+        ("NoReward-v0", "step() returned the reward None, not a number"),
+    ],
+)
+def test_an_env_that_returns_what_gymnasiums_api_does_not_is_one_sentence(env, said, tmp_path, monkeypatch, capsys):
+    """Such returns failed inside our own code (unpacking, the buffer, float()) with its traceback."""
+    module_file(tmp_path, monkeypatch, "aced_user_old_api", OLD_API)
+    code, _, err = run(capsys, *train_args(f"aced_user_old_api:{env}", tmp_path / "run", "--steps", "300"))
+    assert code == 2 and "Traceback" not in err, err
+    assert err.startswith(f"aced: error: environment 'aced_user_old_api:{env}': {said}"), err

@@ -70,6 +70,53 @@ def call_env(env_id: str, method, *args, **kwargs):
         raise env_failure(env_id, f"{method.__name__}()", exc) from None
 
 
+def reset_env(env_id: str, env, **kwargs):
+    """``env.reset(**kwargs)`` as an EnvFailure when it fails or returns what Gymnasium's API does not: an
+    ``(observation, info)`` pair, the observation of the env's own shape."""
+    out = call_env(env_id, env.reset, **kwargs)
+    if not (isinstance(out, tuple) and len(out) == 2):
+        raise EnvFailure(f"environment '{env_id}': reset() returned {_shown(out)}, not Gymnasium's (observation, info)")
+    _check_observation(env_id, env, "reset()", out[0])
+    return out
+
+
+def step_env(env_id: str, env, action):
+    """``env.step(action)`` as an EnvFailure when it fails or returns what Gymnasium's API does not: five
+    values, the observation of the env's own shape, a reward that is one number."""
+    out = call_env(env_id, env.step, action)
+    if not (isinstance(out, tuple) and len(out) == 5):
+        raise EnvFailure(
+            f"environment '{env_id}': step() returned {_shown(out)}, not Gymnasium's (observation, reward, "
+            "terminated, truncated, info)"
+        )
+    _check_observation(env_id, env, "step()", out[0])
+    reward = out[1]
+    try:
+        number = np.ndim(reward) == 0 and not isinstance(reward, (str, bytes)) and float(reward) is not None
+    except (TypeError, ValueError):
+        number = False
+    if not number:
+        raise EnvFailure(f"environment '{env_id}': step() returned the reward {reward!r}, not a number")
+    return out
+
+
+def _check_observation(env_id: str, env, call: str, obs) -> None:
+    shape, space = np.shape(obs), env.observation_space.shape
+    if shape != space:
+        raise EnvFailure(
+            f"environment '{env_id}': {call} returned an observation of shape {shape}, where its observation "
+            f"space has shape {space}"
+        )
+
+
+def _shown(out) -> str:
+    """What a reset or a step returned, in a few words: "a tuple of 4 values", "an ndarray"."""
+    if isinstance(out, tuple):
+        return f"a tuple of {len(out)} value{'s' * (len(out) != 1)}"
+    name = type(out).__name__
+    return f"{'an' if name[0] in 'aeiou' or name == 'ndarray' else 'a'} {name}"  # "an ndarray", as it is read
+
+
 def make_env(env_id: str, render_mode: str | None = None, **kwargs):
     """gymnasium.make, with ``module:EnvId`` importing the module that registers EnvId;
     ``kwargs`` go to the env (e.g. ``width``, ``height`` of a MuJoCo env's frames).

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import AcedError
-from .envs import ActionScaler, call_env, make_env, space_signature
+from .envs import ActionScaler, call_env, make_env, reset_env, space_signature, step_env
 
 MAX_EPISODES = 100_000  # of one aced eval: more is days of simulation, and a typo more likely than a plan
 
@@ -25,10 +25,10 @@ def evaluate(act, env, scaler: ActionScaler, episodes: int, seed: int | None = N
     """
     returns = np.zeros(episodes)
     for ep in range(episodes):
-        obs, _ = call_env(env_id, env.reset, seed=seed if ep == 0 else None)
+        obs, _ = reset_env(env_id, env, seed=seed if ep == 0 else None)
         done = False
         while not done:
-            obs, reward, terminated, truncated, _ = call_env(env_id, env.step, scaler.to_env(act(obs)))
+            obs, reward, terminated, truncated, _ = step_env(env_id, env, scaler.to_env(act(obs)))
             returns[ep] += float(reward)
             done = terminated or truncated
     return returns

@@ -26,7 +26,7 @@ from .clock import Clock
 from .config import TrainConfig, validate
 from .display import Reporter, fmt_target, settings_table, summary_table
 from .divergence import TrainingDiverged, check_action, check_metrics, check_parameters
-from .envs import ActionScaler, EnvFailure, call_env, env_rng_state, make_env, space_signature
+from .envs import ActionScaler, EnvFailure, env_rng_state, make_env, reset_env, space_signature, step_env
 from .evaluation import evaluate
 from .folder import (
     ProgressLog,
@@ -114,9 +114,9 @@ class Trainer:
         self.resumed_mid_episode = False  # set by resume(): the episode in flight was lost
         self.board: tensorboard.Board | None = None  # this session's event file, with --tensorboard
         # the first reset of each env is seeded from the run's Generator; later ones continue the env's own RNG
-        call_env(config.env, self.env.reset, seed=int(self.rng.integers(2**31)))
+        reset_env(config.env, self.env, seed=int(self.rng.integers(2**31)))
         if self.eval_env is not None:
-            call_env(config.env, self.eval_env.reset, seed=int(self.rng.integers(2**31)))
+            reset_env(config.env, self.eval_env, seed=int(self.rng.integers(2**31)))
 
     def run(self, callback=None) -> TrainResult:
         """Train up to ``config.steps``; ``callback(row)`` after each evaluation, returning False, stops there."""
@@ -182,7 +182,7 @@ class Trainer:
         env_id = self.config.env
         try:
             if self.obs is None:
-                self.obs, _ = call_env(env_id, self.env.reset)
+                self.obs, _ = reset_env(env_id, self.env)
                 self.ep_return = 0.0
             # act: uniform random in [-1, 1]^n during the warm-up, then the stochastic policy
             if self.step <= self.config.learning_starts:
@@ -190,7 +190,7 @@ class Trainer:
             else:
                 action = self.agent.act(self.obs, self.rng)
                 check_action(action, self.step)
-            next_obs, reward, terminated, truncated, _ = call_env(env_id, self.env.step, self.scaler.to_env(action))
+            next_obs, reward, terminated, truncated, _ = step_env(env_id, self.env, self.scaler.to_env(action))
         except EnvFailure as exc:
             self.step -= 1
             raise EnvFailure(f"{exc} (at step {self.step + 1:,})", exc.details) from None

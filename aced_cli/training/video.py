@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import AcedError
-from .envs import ENV_CODE_ERRORS, call_env, env_failure
+from .envs import ENV_CODE_ERRORS, call_env, env_failure, reset_env, step_env
 
 MIN_SIDE, MAX_SIDE = 16, 4096  # pixels: every frame of every episode is held in memory until the file is written
 MIN_FPS, MAX_FPS = 1, 240
@@ -162,7 +162,7 @@ def record(act, env, scaler, episodes: int, every: int, seed: int | None = None,
 
     returns, lengths, frames = np.zeros(episodes), [], []
     for ep in range(episodes):
-        obs, _ = call_env(env_id, env.reset, seed=seed if ep == 0 else None)
+        obs, _ = reset_env(env_id, env, seed=seed if ep == 0 else None)
         try:
             first = env.render()
         except gym.error.Error as exc:  # e.g. a renderer's package that is not installed
@@ -174,7 +174,7 @@ def record(act, env, scaler, episodes: int, every: int, seed: int | None = None,
         frames.append(first)
         done, t = False, 0
         while not done:
-            obs, reward, terminated, truncated, _ = call_env(env_id, env.step, scaler.to_env(act(obs)))
+            obs, reward, terminated, truncated, _ = step_env(env_id, env, scaler.to_env(act(obs)))
             returns[ep] += float(reward)
             t += 1
             done = terminated or truncated
