@@ -124,3 +124,20 @@ ACED_COLUMNS = (
     "param_grad_ratio",
     "action_std",
 )
+
+
+def run(capsys, *args):
+    """``aced ARGS`` in this process: its exit code, stdout and stderr."""
+    from aced_cli.cli import main
+
+    code = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def assert_one_sentence(code, err, *phrases):
+    """Exit code 2 and one line on stderr, ``aced: error: ...``, holding each of ``phrases``."""
+    assert code == 2, err
+    assert err.startswith("aced: error: ") and err.count("\n") == 1, err
+    for phrase in phrases:
+        assert phrase in err

@@ -13,6 +13,7 @@ import tracemalloc
 
 import numpy as np
 import pytest
+from conftest import assert_one_sentence, run
 from test_report import write_run
 
 import aced_cli
@@ -34,19 +35,6 @@ from aced_cli.training.config import (
 from aced_cli.training.memory import update_nbytes
 
 TINY = ["--hidden", "16,16", "--batch-size", "32", "--eval-episodes", "1"]
-
-
-def run(capsys, *args):
-    code = main([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def assert_one_sentence(code, err, *phrases):
-    assert code == 2, err
-    assert err.startswith("aced: error: ") and err.count("\n") == 1, err
-    for phrase in phrases:
-        assert phrase in err
 
 
 @pytest.fixture(scope="module")

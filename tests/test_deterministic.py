@@ -492,6 +492,16 @@ def test_the_td3_and_ddpg_presets_are_their_algorithms_and_label_as_such():
     assert label(dataclasses.replace(PRESETS["ddpg"].config(), target_noise_clip=0.1)) == "ddpg"
 
 
+def _after_two_updates(config):
+    """The state after two updates on fixed batches from one seed: what an inert setting must leave alone."""
+    rng = np.random.default_rng(3)
+    algorithm = agents.make_agent(config, OBS_DIM, ACT_DIM, rng)
+    for seed in (1, 2):
+        b = make_batch(seed, batch=16)
+        algorithm.update(Batch(*(np.asarray(x, dtype=np.float32) for x in b)), rng)
+    return algorithm.state_dict()
+
+
 @pytest.mark.parametrize(
     "algo, name, other",
     [("td3", "phi", "log"), ("td3", "atoms", 4), ("ddpg", "target_policy_noise", 0.6), ("ddpg", "policy_delay", 3)],
@@ -502,15 +512,7 @@ def test_a_setting_another_algorithm_owns_changes_nothing_the_run_computes(algo,
     changed = dataclasses.replace(given, **{name: other})
     assert name in inert_settings(changed) and canonical(changed) == canonical(given)
 
-    def after_two_updates(config):
-        rng = np.random.default_rng(3)
-        algorithm = agents.make_agent(config, OBS_DIM, ACT_DIM, rng)
-        for seed in (1, 2):
-            b = make_batch(seed, batch=16)
-            algorithm.update(Batch(*(np.asarray(x, dtype=np.float32) for x in b)), rng)
-        return algorithm.state_dict()
-
-    a, b = after_two_updates(given), after_two_updates(changed)
+    a, b = _after_two_updates(given), _after_two_updates(changed)
     assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a), name
 
 
@@ -601,15 +603,7 @@ def test_the_noise_clip_without_smoothing_noise_changes_nothing_and_is_warned(tm
     assert "target_noise_clip" in inert_settings(changed) and canonical(changed) == canonical(given)
     assert "target_noise_clip" not in inert_settings(dataclasses.replace(changed, target_policy_noise=0.2))
 
-    def after_two_updates(config):
-        rng = np.random.default_rng(3)
-        algorithm = agents.make_agent(config, OBS_DIM, ACT_DIM, rng)
-        for seed in (1, 2):
-            b = make_batch(seed, batch=16)
-            algorithm.update(Batch(*(np.asarray(x, dtype=np.float32) for x in b)), rng)
-        return algorithm.state_dict()
-
-    a, b = after_two_updates(given), after_two_updates(changed)
+    a, b = _after_two_updates(given), _after_two_updates(changed)
     assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
 
     code = main(

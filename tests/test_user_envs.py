@@ -9,6 +9,7 @@ import os
 import sys
 
 import pytest
+from conftest import assert_one_sentence, run
 
 from aced_cli.cli import main
 from aced_cli.experiments.launch import last_error
@@ -20,19 +21,6 @@ import toy_envs  # noqa: E402
 
 TINY = ["--hidden", "16,16", "--batch-size", "32", "--eval-episodes", "1"]
 ACED_CLI = os.path.join("aced_cli", "")  # a frame of ours in a traceback
-
-
-def run(capsys, *args):
-    code = main([str(a) for a in args])
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def assert_one_sentence(code, err, *phrases):
-    assert code == 2, err
-    assert err.startswith("aced: error: ") and err.count("\n") == 1, err
-    for phrase in phrases:
-        assert phrase in err
 
 
 def assert_sentence_then_env_traceback(code, err, sentence, where, last):
