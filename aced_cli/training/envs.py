@@ -90,14 +90,20 @@ def step_env(env_id: str, env, action):
             "terminated, truncated, info)"
         )
     _check_observation(env_id, env, "step()", out[0])
-    reward = out[1]
-    try:
-        number = np.ndim(reward) == 0 and not isinstance(reward, (str, bytes)) and float(reward) is not None
-    except (TypeError, ValueError):
-        number = False
-    if not number:
-        raise EnvFailure(f"environment '{env_id}': step() returned the reward {reward!r}, not a number")
+    if not _is_number(out[1]):
+        raise EnvFailure(f"environment '{env_id}': step() returned the reward {out[1]!r}, not a number")
     return out
+
+
+def _is_number(x) -> bool:
+    """One real number: a scalar that ``float`` reads, not text ("1.5" would read)."""
+    if isinstance(x, (str, bytes)) or np.ndim(x) != 0:
+        return False
+    try:
+        float(x)
+    except (TypeError, ValueError):
+        return False
+    return True
 
 
 def _check_observation(env_id: str, env, call: str, obs) -> None:
