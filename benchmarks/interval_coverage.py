@@ -21,7 +21,7 @@ import sys
 
 import numpy as np
 
-from aced_cli.experiments.stats import ratio_interval, t_quantile
+from aced_cli.results.stats import ratio_interval, t_quantile
 
 RESAMPLES = 2000
 

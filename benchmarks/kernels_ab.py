@@ -15,7 +15,7 @@ import numpy as np
 
 from aced_cli import ged, kernels, nn
 from aced_cli.agent.aced import Agent
-from aced_cli.experiments.bench import synthetic_batch
+from aced_cli.benchmark.bench import synthetic_batch
 from aced_cli.training.config import TrainConfig
 from aced_cli.training.runtime import flush_denormals, keep_freed_memory, set_blas_threads
 

@@ -30,7 +30,7 @@ def load(tree: Path, name: str, into: Path):
 
 
 def module(package, *names: str):
-    """The first of ``names`` that the package has: the layered layout's name, then the flat one's."""
+    """The first of ``names`` that the package has: the newest layout's name, then older ones'."""
     for name in names:
         try:
             return importlib.import_module(f"{package.__name__}.{name}")
@@ -42,7 +42,7 @@ def module(package, *names: str):
 def make(package, settings: dict):
     agent_mod = module(package, "agent.aced", "agent")
     config_mod = module(package, "training.config", "config")
-    bench = module(package, "experiments.bench", "bench")
+    bench = module(package, "benchmark.bench", "experiments.bench", "bench")  # experiments/: the layout before
     fields = {f.name for f in dataclasses.fields(config_mod.TrainConfig)}
     settings = dict(settings)
     samples = settings.pop("samples", None)

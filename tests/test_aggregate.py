@@ -12,10 +12,10 @@ from conftest import ACED_COLUMNS
 from rliable import library, metrics
 
 from aced_cli.cli import main
-from aced_cli.experiments import aggregate as ag
-from aced_cli.experiments import report as rp
-from aced_cli.experiments.runs import find_runs
-from aced_cli.experiments.variants import PRESETS
+from aced_cli.results import aggregate as ag
+from aced_cli.results import report as rp
+from aced_cli.runs.folders import find_runs
+from aced_cli.runs.variants import PRESETS
 from aced_cli.training.config import TrainConfig
 
 SAC = dict(PRESETS["sac"].overrides)

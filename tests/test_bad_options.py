@@ -19,9 +19,9 @@ from test_report import write_run
 import aced_cli
 from aced_cli import bandit as bandit_module
 from aced_cli.agent.aced import Agent
+from aced_cli.benchmark.bench import synthetic_batch
 from aced_cli.cli import main
-from aced_cli.experiments.bench import synthetic_batch
-from aced_cli.experiments.variants import PRESETS, label
+from aced_cli.runs.variants import PRESETS, label
 from aced_cli.training import video as vd
 from aced_cli.training.checkpoint import CheckpointError, load_npz, load_policy, save_npz
 from aced_cli.training.config import (
@@ -224,7 +224,7 @@ def test_bench_threads_beyond_the_cores_are_lowered_with_a_warning(capsys, monke
         seen["threads"] = threads
         return {"env": env}
 
-    monkeypatch.setattr(aced_cli.experiments.bench, "run", fake_run)
+    monkeypatch.setattr(aced_cli.benchmark.bench, "run", fake_run)
     code, out, err = run(capsys, "bench", "--threads", "9999", "--json", "--no-memory")
     cores = usable_cores()
     assert code == 0 and seen["threads"] == cores and json.loads(out) == {"env": "Hopper-v4"}

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from aced_cli.experiments import bench
+from aced_cli.benchmark import bench
 from aced_cli.training.config import TrainConfig
 
 TINY = TrainConfig(hidden=(8, 8), batch_size=16, n_samples=2)  # dm, power-0.25, N = 2; 3 obs, 1 action below

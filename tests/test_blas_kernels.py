@@ -9,8 +9,8 @@ import re
 import pytest
 from rich.console import Console
 
+from aced_cli.benchmark import blas_kernels
 from aced_cli.cli import main
-from aced_cli.experiments import blas_kernels
 from aced_cli.training import runtime
 from aced_cli.training.runtime import get_blas_threads
 

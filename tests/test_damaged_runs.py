@@ -11,7 +11,7 @@ from test_report import SAC, write_run
 
 import aced_cli
 from aced_cli.cli import main
-from aced_cli.experiments.info import run_facts
+from aced_cli.results.info import run_facts
 from aced_cli.training.folder import read_progress
 
 RESULTS = Path(__file__).resolve().parents[1] / "results"

@@ -25,8 +25,8 @@ from aced_cli import agent as agents
 from aced_cli.agent.actors import standard_normal
 from aced_cli.agent.buffer import Batch
 from aced_cli.cli import main
-from aced_cli.experiments.info import run_facts
-from aced_cli.experiments.variants import GROUPS, PRESETS, label
+from aced_cli.results.info import run_facts
+from aced_cli.runs.variants import GROUPS, PRESETS, label
 from aced_cli.training.checkpoint import load_npz, load_policy
 from aced_cli.training.config import DEFAULTS, TrainConfig, canonical, inert_settings
 from aced_cli.training.folder import LOOP_COLUMNS

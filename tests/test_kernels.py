@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from aced_cli import ged, kernels, nn
-from aced_cli.experiments import bench
+from aced_cli.benchmark import bench
 from aced_cli.training import runtime
 from aced_cli.training.config import TrainConfig
 

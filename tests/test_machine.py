@@ -12,7 +12,7 @@ import pytest
 
 import aced_cli
 from aced_cli.cli import main
-from aced_cli.experiments.info import run_facts
+from aced_cli.results.info import run_facts
 from aced_cli.training.resume import resume
 from aced_cli.training.runtime import get_blas_threads, machine
 

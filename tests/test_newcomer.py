@@ -16,7 +16,7 @@ from typer.main import get_command
 
 import aced_cli
 from aced_cli.cli import app, main
-from aced_cli.experiments.variants import parse_train_flags
+from aced_cli.runs.variants import parse_train_flags
 from aced_cli.training import display
 from aced_cli.training.resume import resume
 

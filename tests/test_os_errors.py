@@ -24,7 +24,7 @@ import pytest
 import aced_cli
 from aced_cli.cli import main
 from aced_cli.errors import AcedWarning
-from aced_cli.experiments import launch
+from aced_cli.sweeps import launch
 from aced_cli.training.checkpoint import load_npz_meta
 from aced_cli.training.folder import read_progress
 from aced_cli.training.resume import resume

@@ -10,8 +10,8 @@ from conftest import ACED_COLUMNS
 from test_report import SAC, write_run
 
 from aced_cli.cli import main
-from aced_cli.experiments import plot as pl
-from aced_cli.experiments.runs import find_runs, read_run
+from aced_cli.results import plot as pl
+from aced_cli.runs.folders import find_runs, read_run
 from aced_cli.training.display import sparkline
 
 

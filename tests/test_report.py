@@ -11,10 +11,10 @@ import pytest
 from conftest import ACED_COLUMNS
 
 from aced_cli.cli import main
-from aced_cli.experiments import report as rp
-from aced_cli.experiments import stats, tables
-from aced_cli.experiments.runs import find_runs
-from aced_cli.experiments.variants import PRESETS
+from aced_cli.results import report as rp
+from aced_cli.results import stats, tables
+from aced_cli.runs.folders import find_runs
+from aced_cli.runs.variants import PRESETS
 from aced_cli.training.config import TrainConfig
 
 

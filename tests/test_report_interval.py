@@ -9,9 +9,9 @@ import pytest
 from test_report import SAC, write_run
 
 from aced_cli.cli import main
-from aced_cli.experiments import plot as pl
-from aced_cli.experiments import stats
-from aced_cli.experiments.runs import find_runs
+from aced_cli.results import plot as pl
+from aced_cli.results import stats
+from aced_cli.runs.folders import find_runs
 
 # Student's t 0.975-quantiles, as a printed table of Student's t gives them
 T_975 = {1: 12.706205, 2: 4.302653, 3: 3.182446, 4: 2.776445, 5: 2.570582, 10: 2.228139, 30: 2.042272}

@@ -385,9 +385,9 @@ def test_a_run_written_before_init_and_bonus_existed_reads_and_resumes_as_what_i
     it reads so in every command even where the defaults say otherwise (simulated by changing them)."""
     import dataclasses
 
-    from aced_cli.experiments.info import run_facts
-    from aced_cli.experiments.runs import read_run
-    from aced_cli.experiments.variants import label
+    from aced_cli.results.info import run_facts
+    from aced_cli.runs.folders import read_run
+    from aced_cli.runs.variants import label
     from aced_cli.training.checkpoint import load_npz, save_npz
     from aced_cli.training.config import TrainConfig
 

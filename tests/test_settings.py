@@ -7,7 +7,7 @@ import pytest
 from typer.main import get_command
 
 from aced_cli.cli import app, main
-from aced_cli.experiments.variants import GRID_FIELDS, VariantError, as_flags, parse_train_flags
+from aced_cli.runs.variants import GRID_FIELDS, VariantError, as_flags, parse_train_flags
 from aced_cli.training.config import (
     DEFAULTS,
     ConfigError,

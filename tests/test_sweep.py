@@ -12,10 +12,10 @@ from pathlib import Path
 import pytest
 
 from aced_cli.cli import main
-from aced_cli.experiments import launch, plan, status
-from aced_cli.experiments import sweep as sw
-from aced_cli.experiments.runs import read_run
-from aced_cli.experiments.variants import PRESETS, VariantError, parse_train_flags, parse_variants
+from aced_cli.runs.folders import read_run
+from aced_cli.runs.variants import PRESETS, VariantError, parse_train_flags, parse_variants
+from aced_cli.sweeps import launch, plan, status
+from aced_cli.sweeps import sweep as sw
 
 TESTS = Path(__file__).parent
 # tiny runs: 600 steps of Pendulum with 16x16 networks, an evaluation every 200 steps

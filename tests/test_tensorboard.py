@@ -14,10 +14,10 @@ from tensorboard.backend.event_processing.event_file_loader import EventFileLoad
 import aced_cli
 from aced_cli.cli import main
 from aced_cli.errors import AcedWarning
-from aced_cli.experiments import launch
-from aced_cli.experiments.plan import RunSpec
-from aced_cli.experiments.report import group_runs
-from aced_cli.experiments.runs import find_runs, read_run
+from aced_cli.results.report import group_runs
+from aced_cli.runs.folders import find_runs, read_run
+from aced_cli.sweeps import launch
+from aced_cli.sweeps.plan import RunSpec
 from aced_cli.training import tensorboard
 from aced_cli.training.checkpoint import load_npz
 from aced_cli.training.config import TrainConfig

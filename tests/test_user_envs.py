@@ -12,7 +12,7 @@ import pytest
 from conftest import assert_one_sentence, run
 
 from aced_cli.cli import main
-from aced_cli.experiments.launch import last_error
+from aced_cli.sweeps.launch import last_error
 from aced_cli.training.checkpoint import load_npz
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # so that `toy_envs` is importable

@@ -29,8 +29,8 @@ def bench(
     With numba installed (aced-cli\\[fast]) the fused kernels run, and the default update is
     also timed without them; ACED_NUMBA=0 in the environment times pure NumPy throughout.
     """
+    from ..benchmark import bench as benchmark
     from ..errors import warn
-    from ..experiments import bench as benchmark
     from ..training.config import cap_threads
     from ..training.display import console
     from ..training.video import mujoco_gl_errors
@@ -43,7 +43,7 @@ def bench(
     err = console(stderr=True)
     say = None if as_json else (lambda label: err.print(f"measuring {label} ...", highlight=False))
     if blas_kernels:
-        from ..experiments import blas_kernels as kernel_choice
+        from ..benchmark import blas_kernels as kernel_choice
 
         given = {"steps": "--steps", "updates": "--updates", "memory": "--memory" if memory else "--no-memory"}
         for name, flag in given.items():

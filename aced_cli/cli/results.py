@@ -11,7 +11,7 @@ from typing import Optional
 import typer
 
 from ..errors import UserError
-from ..experiments.aggregate import REPS
+from ..results.aggregate import REPS
 
 
 def report(
@@ -40,11 +40,11 @@ def report(
     """The paper's Table 3 from run folders: per env and variant, mean ± std over seeds, ratios to SAC."""
     import numpy as np
 
-    from ..experiments import aggregate as ag
-    from ..experiments import report as rp
-    from ..experiments import tables
-    from ..experiments.grid import known_variants_near
-    from ..experiments.runs import find_runs
+    from ..results import aggregate as ag
+    from ..results import report as rp
+    from ..results import tables
+    from ..runs.folders import find_runs
+    from ..runs.grid import known_variants_near
     from ..training.display import console as make_console
     from .common import on_command_line
 
@@ -126,11 +126,11 @@ def plot(
     from rich.console import Console
 
     from ..errors import warn
-    from ..experiments import plot as pl
-    from ..experiments.grid import known_variants_near
-    from ..experiments.report import group_runs
-    from ..experiments.runs import find_runs
     from ..files import IMAGE_SUFFIXES, check_output_file
+    from ..results import plot as pl
+    from ..results.report import group_runs
+    from ..runs.folders import find_runs
+    from ..runs.grid import known_variants_near
     from .common import on_command_line
 
     curve_options = [f"--{n}" for n in ("metric", "x", "ci") if on_command_line(ctx, n)]
@@ -194,12 +194,12 @@ def _profile(
     """``aced plot --profile``: the report's normalised scores (``aggregate.normalised``), drawn by rliable."""
     import numpy as np
 
-    from ..experiments import aggregate as ag
-    from ..experiments import plot as pl
-    from ..experiments import report as rp
-    from ..experiments.grid import known_variants_near
-    from ..experiments.runs import find_runs
     from ..files import IMAGE_SUFFIXES, check_output_file
+    from ..results import aggregate as ag
+    from ..results import plot as pl
+    from ..results import report as rp
+    from ..runs.folders import find_runs
+    from ..runs.grid import known_variants_near
 
     if out is None:
         raise UserError("--profile draws a figure: give --out FILE.png")
@@ -249,7 +249,7 @@ def _profile(
 
 def select_variants(grouped: dict, text: str, dirs: list[Path]) -> dict:
     """The groups of the variants ``text`` names; a name with no runs is a warning, none at all one sentence."""
-    from ..experiments.variants import of_variants, variant_names
+    from ..runs.variants import of_variants, variant_names
 
     names = variant_names(text)
     kept, missing = of_variants(grouped, names)
@@ -283,7 +283,7 @@ def info(run: Path = typer.Argument(..., help="a run folder")):
     """A run at a glance: its settings, its evaluation curve, best and last evaluation, time, resumable or not."""
     from rich.table import Table
 
-    from ..experiments.info import run_facts
+    from ..results.info import run_facts
     from ..training.display import console as make_console
 
     table = Table(title=f"aced info: {run}", show_header=False)
@@ -303,8 +303,8 @@ def collect(
 
     What aced report and aced plot read, without checkpoints and buffers; a finished run there is never overwritten.
     """
-    from ..experiments.collect import collect as collect_runs
-    from ..experiments.runs import find_runs
+    from ..results.collect import collect as collect_runs
+    from ..runs.folders import find_runs
 
     if into.exists() and not into.is_dir():
         raise UserError(f"{into} is a file, not a folder to copy runs into")

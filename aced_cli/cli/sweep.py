@@ -42,13 +42,13 @@ def sweep(
     each run writes its own event files, so that `tensorboard --logdir OUT` shows them side by side.
     """
     from ..errors import warn
-    from ..experiments import sweep as sw
-    from ..experiments.grid import write_grid
-    from ..experiments.launch import command
-    from ..experiments.plan import inspect, parse_seeds, plan, safe_name
-    from ..experiments.preflight import check_sweep_memory, refuse_inert_settings
-    from ..experiments.status import summary_table
-    from ..experiments.variants import GROUPS, PRESETS, VariantError, parse_train_flags, parse_variants
+    from ..runs.grid import write_grid
+    from ..runs.variants import GROUPS, PRESETS, VariantError, parse_train_flags, parse_variants
+    from ..sweeps import sweep as sw
+    from ..sweeps.launch import command
+    from ..sweeps.plan import inspect, parse_seeds, plan, safe_name
+    from ..sweeps.preflight import check_sweep_memory, refuse_inert_settings
+    from ..sweeps.status import summary_table
     from ..training.config import cap_threads, usable_cores
     from ..training.display import console as make_console
     from ..training.tensorboard import require as require_tensorboard

@@ -51,7 +51,7 @@ def _child(name: str | None, threads: int, obs_dim: int, act_dim: int, repeats: 
     if threads:
         env["OPENBLAS_NUM_THREADS"] = str(threads)
     code = (
-        "import json, sys; from aced_cli.experiments.blas_kernels import probe; "
+        "import json, sys; from aced_cli.benchmark.blas_kernels import probe; "
         "print(json.dumps(probe(*map(int, sys.argv[1:]))))"
     )
     args = [sys.executable, "-c", code, str(obs_dim), str(act_dim), str(repeats)]

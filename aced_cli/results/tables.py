@@ -174,8 +174,8 @@ def notes(report: Report) -> list[str]:
     if differ and report.baseline == PAPER_BASELINE:
         out.append(f"the paper's ratios are {'; '.join(differ)}: a yardstick, not the same measurement.")
     if report.shared:
+        from ..runs.variants import format_value
         from ..training.config import flag_of
-        from .variants import format_value
 
         out.append(
             "every run: "

@@ -13,9 +13,9 @@ import threading
 from pathlib import Path
 
 from ..files import write_error
+from ..runs.variants import as_flags
 from ..training.folder import RunFolderError, read_progress
 from .plan import RunSpec
-from .variants import as_flags
 
 
 def command(spec: RunSpec, threads: int, python: str | None = None) -> list[str]:

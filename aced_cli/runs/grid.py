@@ -8,13 +8,17 @@ import dataclasses
 import json
 from pathlib import Path
 
-from ..errors import warn
+from ..errors import AcedError, warn
 from ..files import atomic_write
 from ..training.config import DEFAULTS, RENAMED
 from ..training.folder import RunFolderError
-from .plan import SweepError
-from .runs import checked_setting
+from .folders import checked_setting
 from .variants import Variant
+
+
+# declared here, beside write_grid that raises it; the sweep (sweeps/) raises it too, from above
+class SweepError(AcedError, ValueError):
+    """A sweep that cannot start, with one sentence saying why."""
 
 
 def write_grid(out: Path, envs, variants: list[Variant], seeds, common: dict) -> None:

@@ -14,10 +14,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..runs.folders import Run, algorithmic_settings
+from ..runs.variants import Variant, label
 from ..training.config import DEFAULTS
-from .runs import Run, algorithmic_settings
 from .stats import ratio_interval
-from .variants import Variant, label
 
 # Table 3 of the paper: best evaluation return within 200k steps of ACED over SAC's, in percent,
 # 6 seeds each, on the MuJoCo -v2 envs (ours are -v4: same bodies, another simulator version).
@@ -193,7 +193,7 @@ def group_runs(runs: list[Run], known: list[Variant] | None = None) -> tuple[dic
     """Runs grouped by env and variant (the same settings but the seed): {(env, name): [runs]},
     and the settings that every run shares and that are not the defaults (noted once, not in names).
     Each seed of a cell counts once (``one_run_per_seed``)."""
-    from .variants import PRESETS
+    from ..runs.variants import PRESETS
 
     settings = [algorithmic_settings(r.config) for r in runs]
     defaults = algorithmic_settings(DEFAULTS)

@@ -6,11 +6,11 @@ from __future__ import annotations
 import shlex
 from pathlib import Path
 
+from ..runs.folders import checkpoint_step, read_run
+from ..runs.variants import format_value, label
 from ..training.config import DEFAULTS, canonical, flag_of
 from ..training.display import sparkline
 from ..training.folder import describe_machine, resume_command
-from .runs import checkpoint_step, read_run
-from .variants import format_value, label
 
 NOT_SHOWN_AS_CHANGED = ("env", "seed", "steps", "threads")  # shown in rows of their own, or not a setting of the maths
 

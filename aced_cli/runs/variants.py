@@ -261,7 +261,7 @@ def label(config: TrainConfig, known: list[Variant] | None = None, ignore: tuple
     """The name of the variant whose settings ``config`` has (``known``, then the presets), else
     how it departs from the nearest preset. Settings in ``ignore`` are left out of the match, and
     so are those that change nothing for the run (``config.canonical``: ``--atoms`` of an sg run)."""
-    from .runs import algorithmic_settings
+    from .folders import algorithmic_settings
 
     def settings(c):
         return {k: v for k, v in algorithmic_settings(canonical(c)).items() if k not in ignore}

@@ -11,8 +11,9 @@ from __future__ import annotations
 import sys
 import threading
 
+from ..runs.grid import SweepError
 from .launch import execute, last_error
-from .plan import RunSpec, SweepError
+from .plan import RunSpec
 
 
 class LocalBackend:

@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..runs.folders import Run
 from ..training.display import scaled
-from .runs import Run
 from .stats import t_quantile
 
 # metric -> (progress.csv column, axis label)

@@ -27,7 +27,7 @@ from pathlib import Path
 
 from ..errors import AcedError, warn
 from ..files import atomic_write, write_error
-from .runs import Run, find_runs, read_run
+from ..runs.folders import Run, find_runs, read_run
 
 SMALL_FILES = ("progress.csv", "config.json")  # in the order they are written: config.json makes a run
 

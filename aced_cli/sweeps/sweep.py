@@ -6,7 +6,7 @@ run that crashes takes nothing else with it. Running the same command again skip
 runs, resumes interrupted ones from their checkpoint and starts the rest.
 
 This module runs the plan: ``plan`` lists the runs and what their folders hold, ``launch`` starts
-one, ``backends`` run them (a local pool or Ray), ``status`` shows how far they are and ``grid``
+one, ``backends`` run them (a local pool or Ray), ``status`` shows how far they are and ``runs.grid``
 records the grid in sweep.json.
 """
 
@@ -18,10 +18,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..files import folder_lock, write_error
+from ..runs.grid import SweepError
 from ..training.signals import EXIT_CODES, Signals
 from .backends import LocalBackend, RayBackend
 from .launch import command, current_step
-from .plan import RunSpec, SweepError, inspect
+from .plan import RunSpec, inspect
 from .status import SweepDisplay
 
 

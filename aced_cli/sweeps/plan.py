@@ -8,15 +8,11 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..errors import AcedError
+from ..runs.folders import algorithmic_settings, checkpoint_step, read_config
+from ..runs.grid import SweepError
+from ..runs.variants import Variant, format_value
 from ..training.config import TrainConfig, flag_of
 from ..training.folder import RunFolderError, read_progress
-from .runs import algorithmic_settings, checkpoint_step, read_config
-from .variants import Variant, format_value
-
-
-class SweepError(AcedError, ValueError):
-    """A sweep that cannot start, with one sentence saying why."""
 
 
 def safe_name(env_id: str) -> str:
