@@ -5,14 +5,11 @@ pipe), and the summary table at the end."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 from ..training.display import LiveView, eta_text
 from ..training.folder import RunFolderError, read_progress
 from .launch import current_step
-
-if TYPE_CHECKING:
-    from .sweep import SweepResult, Totals
+from .outcome import SweepResult, Totals
 
 
 def status_line(t: Totals) -> str:

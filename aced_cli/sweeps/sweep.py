@@ -6,15 +6,14 @@ run that crashes takes nothing else with it. Running the same command again skip
 runs, resumes interrupted ones from their checkpoint and starts the rest.
 
 This module runs the plan: ``plan`` lists the runs and what their folders hold, ``launch`` starts
-one, ``backends`` run them (a local pool or Ray), ``status`` shows how far they are and ``runs.grid``
-records the grid in sweep.json.
+one, ``backends`` run them (a local pool or Ray), ``status`` shows how far they are (``outcome``: the
+counts it shows, and the result) and ``runs.grid`` records the grid in sweep.json.
 """
 
 from __future__ import annotations
 
 import os
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..files import folder_lock, write_error
@@ -22,24 +21,9 @@ from ..runs.grid import SweepError
 from ..training.signals import EXIT_CODES, Signals
 from .backends import LocalBackend, RayBackend
 from .launch import command, current_step
+from .outcome import SweepResult, Totals
 from .plan import RunSpec, inspect
 from .status import SweepDisplay
-
-
-@dataclass
-class SweepResult:
-    specs: list[RunSpec]
-    interrupted: int | None = None  # the signal that stopped the sweep
-
-    @property
-    def all_finished(self) -> bool:
-        return all(s.status in ("skipped", "finished") for s in self.specs)
-
-    @property
-    def exit_code(self) -> int:
-        if self.interrupted is not None:
-            return EXIT_CODES[self.interrupted]
-        return 0 if self.all_finished else 1
 
 
 def run(
@@ -128,19 +112,6 @@ def _finish(s: RunSpec, code: int, message: str, display: SweepDisplay, stopped:
     else:
         s.status, s.message = "failed", message or f"exit code {code}"
         display.line(f"failed   {s.name} (exit {code}): {s.message}; log: {s.log}")
-
-
-@dataclass
-class Totals:
-    done: int = 0
-    running: int = 0
-    failed: int = 0
-    queued: int = 0
-    steps_done: int = 0
-    steps_total: int = 0
-    rate: float = 0.0  # env steps/s of the whole sweep since it (re)started
-    eta_s: float | None = None
-    rows: list = field(default_factory=list)  # (name, step, total) of each running run
 
 
 RATE_WINDOW_S = 600.0  # the steps/s and ETA of the last ten minutes: a run's fast random warm-up fades out
