@@ -147,7 +147,7 @@ def totals(specs: list[RunSpec], history: list) -> Totals:
 
 def refuse_run_folder(out: Path) -> None:
     """A run folder is no sweep's --out: its runs would sit inside another run."""
-    if os.path.isfile(out / "config.json"):  # what marks a run folder (runs.find_runs); a sweep's has none
+    if os.path.isfile(out / "config.json"):  # what marks a run folder (runs.folders.find_runs); a sweep's has none
         raise SweepError(
             f"--out {out} is a run folder (it holds the config.json of aced train), not a sweep folder: "
             "give the sweep a folder of its own"

@@ -1,6 +1,6 @@
 """The folder a run trains into: its default name, its preparation under a lock, config.json,
-progress.csv (written here, and read here for a resume and for ``experiments``, which tabulate
-finished folders) and the memory check before the buffer is made."""
+progress.csv (written here, and read here for a resume and for ``runs`` and ``sweeps``, which
+tabulate finished folders and follow running ones) and the memory check before the buffer is made."""
 
 from __future__ import annotations
 
@@ -68,7 +68,7 @@ def run_folder_lock(run_dir: Path):
     """Hold RUN/.lock while a run trains into it: a second ``aced train`` (or a sweep) on the same
     folder is refused instead of interleaving its checkpoints with this one's. A sweep's folder is
     refused first: the sweep's own lock is that folder's .lock, and its runs are the folders below."""
-    # sweep.json: what aced sweep writes into its folder (experiments/grid.py), and no run does; os.path
+    # sweep.json: what aced sweep writes into its folder (runs/grid.py), and no run does; os.path
     # answers False for a name too long, which the lock then says
     if os.path.isfile(Path(run_dir) / "sweep.json"):
         raise RunError(
