@@ -2,8 +2,8 @@
 
 ``make_agent`` is the one place an algorithm is built, ``check_settings`` the one place its settings
 are checked. A new algorithm is one class implementing ``base.Algorithm`` and one entry in
-``ALGORITHMS``. Nothing here imports the layers above (training, experiments, cli): a TrainConfig
-comes in as an argument.
+``ALGORITHMS``. Nothing here imports the layers above (training, runs, sweeps, results, benchmark,
+cli): a TrainConfig comes in as an argument.
 """
 
 from __future__ import annotations
