@@ -14,12 +14,12 @@ from .training import runtime as _runtime  # noqa: E402  (light: no NumPy)
 # at the first matrix product (runtime.py says which and why)
 _runtime.leave_out_unrunnable_kernels()
 
-from . import kernels as _kernels  # noqa: E402
+from . import fast as _fast  # noqa: E402
 
 # nn.py and ged.py are plain NumPy. With numba installed (aced-cli[fast]) and ACED_NUMBA not 0,
 # their few hot primitives run as compiled loops with the same results bit for bit: this is the
-# one place that swaps them in (kernels.py says which and how).
-_kernels.install()
+# one place that swaps them in (fast.py says which and how).
+_fast.install()
 
 
 def train(*args, **kwargs):

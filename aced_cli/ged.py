@@ -11,6 +11,12 @@ unbiased estimator of the paper's eq. (4):
 
 Everything here is vectorised over samples and states, in float64 unless a ``dtype`` says
 otherwise (the agent computes in its networks' float32).
+
+This is plain NumPy and the reference. With numba installed, ``aced_cli/fast.py`` replaces one
+function of this module at import (``fast.install``, run by ``aced_cli/__init__.py``):
+``pair_term``, by a dispatcher that sends float32 C-contiguous samples with phi power-0.25 or
+power-0.5, per dimension, to a compiled loop with the same results bit for bit, and anything else
+to the function here. (The "kernel" of this module is always phi.)
 """
 
 from __future__ import annotations

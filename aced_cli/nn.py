@@ -10,6 +10,12 @@ A network can be a *stacked ensemble* of E independent members: weights of shape
 (E, in, out), biases (E, 1, out), one batched matmul for all members. The twin
 critics are E = 2. Input (B, in) is shared by every member; (E, B, in) gives each
 member its own rows. Output is (E, B, out).
+
+This is plain NumPy and the reference. With numba installed, ``aced_cli/fast.py`` replaces four
+functions of this module at import (``fast.install``, run by ``aced_cli/__init__.py``):
+``bias_relu``, ``relu_backward_rows``, ``adam_update`` and ``polyak_array``, each by a dispatcher
+that sends float32 C-contiguous arrays to a compiled loop with the same results bit for bit and
+anything else to the function here.
 """
 
 from __future__ import annotations

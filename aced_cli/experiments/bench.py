@@ -15,7 +15,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .. import kernels
+from .. import fast
 from ..agent import make_agent
 from ..agent.buffer import Batch
 from ..training.config import TrainConfig
@@ -47,7 +47,7 @@ PAPER_TABLE4_HOURS = {
 MAX_STEPS, MAX_UPDATES = 1_000_000, 100_000  # of the options: a bench is one sitting of minutes
 BASELINE = "SAC sg"
 DEFAULT_VARIANT = "ACED dm N=2 (default)"
-NUMPY_VARIANT = "ACED dm N=2, NumPy only"  # the default with the fused kernels off (when numba is there)
+NUMPY_VARIANT = "ACED dm N=2, NumPy only"  # the default with the fast loops off (when numba is there)
 
 
 def synthetic_batch(rng: np.random.Generator, batch: int, obs_dim: int, act_dim: int) -> Batch:
@@ -80,18 +80,18 @@ def update_rates(
 
     The configs take turns within every round, so a slow spell of a shared machine
     falls on all of them alike and the ratios between them stay meaningful. The
-    labels in ``numpy_only`` run with the fused kernels switched off.
+    labels in ``numpy_only`` run with the fast loops (``aced_cli/fast.py``) switched off.
     """
     setups = {label: agent_and_batches(config, obs_dim, act_dim) for label, config in configs.items()}
-    fused = {label: kernels.enabled() and label not in numpy_only for label in configs}
+    fused = {label: fast.enabled() and label not in numpy_only for label in configs}
     for label, (agent, batches, rng) in setups.items():
-        with kernels.use(fused[label]):
+        with fast.use(fused[label]):
             for i in range(3):  # warm caches and the allocator
                 agent.update(batches[i % 4], rng)
     rates: dict[str, list[float]] = {label: [] for label in configs}
     for _ in range(rounds):
         for label, (agent, batches, rng) in setups.items():
-            with kernels.use(fused[label]):
+            with fast.use(fused[label]):
                 t0 = time.perf_counter()
                 for i in range(updates):
                     agent.update(batches[i % 4], rng)
@@ -242,13 +242,13 @@ def run(
             "obs_dim": obs_dim,
             "act_dim": act_dim,
             "blas_threads": get_blas_threads(),
-            "kernels": kernels.backend(),
+            "kernels": fast.backend(),
         }
         configs = {label: replace(TrainConfig(), **overrides) for label, overrides in VARIANTS}
         for config in configs.values():  # an env of very many observations makes wide first layers
             check_update_memory(config, obs_dim, act_dim)
         numpy_only = ()
-        if kernels.get() is not None:  # what the fused kernels buy, in the same sitting
+        if fast.get() is not None:  # what the fast loops buy, in the same sitting
             configs[NUMPY_VARIANT], numpy_only = TrainConfig(), (NUMPY_VARIANT,)
         say(f"updates/s of {len(configs)} variants, taking turns")
         results["updates"] = update_rates(configs, obs_dim, act_dim, updates, numpy_only=numpy_only)

@@ -6,8 +6,9 @@ the calling thread, which the training loop sets around itself (``Trainer.run``)
 the numbers a run computes. Environment variables only work before NumPy is imported; these
 call the libraries' own setters through ctypes (as threadpoolctl does for BLAS), without extra
 dependencies. The floating-point mode is set through the C library's fenv functions the same way.
-The variables that choose kernels (OPENBLAS_CORETYPE, ACED_NUMBA) are checked here too: a command warns
-of a value that does not do what it says (``check_environment``).
+The variables that choose what computes (OPENBLAS_CORETYPE, OpenBLAS's kernel set; ACED_NUMBA, the fast
+loops of ``aced_cli/fast.py``) are checked here too: a command warns of a value that does not do what it
+says (``check_environment``).
 """
 
 from __future__ import annotations
@@ -139,7 +140,7 @@ def kernels_left_out() -> str | None:
 def check_environment() -> None:
     """Warn of the environment variables aced reads (OPENBLAS_CORETYPE, ACED_NUMBA) set to a value that does
     not do what it says; ``aced`` calls it as any command starts."""
-    from .. import kernels
+    from .. import fast
     from ..errors import warn
 
     for value, lacking in _left_out.items():
@@ -150,7 +151,7 @@ def check_environment() -> None:
             f"OPENBLAS_CORETYPE={value} names no kernel set of OpenBLAS (such as {', '.join(KERNEL_NEEDS)}): "
             "it runs its own pick"
         )
-    why = kernels.switch_problem()
+    why = fast.switch_problem()
     if why is not None:
         warn(why)
 
@@ -281,11 +282,12 @@ def process_settings(threads: int = 0):
 
 
 def library_versions() -> dict[str, str]:
-    """The versions of aced-cli, Python and the libraries this process computes with, and which kernels run
-    the elementwise passes: what a run folder and a checkpoint record beside the settings."""
+    """The versions of aced-cli, Python and the libraries this process computes with, and what runs the
+    elementwise passes (``fast.backend()``: numba's fast loops or NumPy): what a run folder and a checkpoint
+    record beside the settings."""
     from importlib import metadata
 
-    from .. import __version__, kernels
+    from .. import __version__, fast
 
     versions = {"aced-cli": __version__, "python": platform.python_version()}
     for dist in ("numpy", "gymnasium", "mujoco"):
@@ -293,7 +295,7 @@ def library_versions() -> dict[str, str]:
             versions[dist] = metadata.version(dist)
         except metadata.PackageNotFoundError:
             versions[dist] = "not installed"
-    versions["kernels"] = kernels.backend()  # what ran the elementwise passes (same results either way)
+    versions["kernels"] = fast.backend()  # what ran the elementwise passes (same results either way)
     return versions
 
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import kernels
+from .. import fast
 from ..agent import make_agent
 from ..agent.base import Algorithm
 from ..agent.buffer import ReplayBuffer
@@ -328,7 +328,7 @@ class Trainer:
         facts = {
             "obs/act dims": f"{self.spaces['obs_dim']}/{self.spaces['act_dim']}",
             **{name.replace("_", " "): fmt_target(value) for name, value in self.agent.facts().items()},
-            "kernels": kernels.backend(),
+            "kernels": fast.backend(),
             "run folder": str(self.run_dir),
         }
         if resumed:

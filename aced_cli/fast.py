@@ -1,13 +1,18 @@
-"""Optional compiled versions of the hot primitives of ``nn.py`` and ``ged.py`` (numba).
+"""The fast loops: optional compiled versions of the hot primitives of ``nn.py`` and ``ged.py`` (numba).
 
-``nn.py`` and ``ged.py`` are plain NumPy and the reference; this module is the one
-place that knows about numba. ``install()`` (run once, by ``aced_cli/__init__.py``)
-replaces the primitives listed in ``PRIMITIVES`` with dispatchers: float32 C-contiguous
-arrays go to a compiled loop, anything else (float64 work, views) to the NumPy function.
-Each loop does the same float32 operations in the same order as the NumPy function it
-stands for, so the results are the same bits (the tests check this on whole updates)
-and the same seed gives the same run with or without numba. NumPy runs each elementwise
-operation as its own pass over memory; a loop here makes one pass.
+What the ``aced-cli[fast]`` extra installs numba for. ``nn.py`` and ``ged.py`` are plain NumPy
+and the reference; this module is the one place that knows about numba. ``install()`` (run
+once, by ``aced_cli/__init__.py``) replaces the primitives listed in ``PRIMITIVES``
+(``nn.bias_relu``, ``nn.relu_backward_rows``, ``nn.adam_update``, ``nn.polyak_array`` and
+``ged.pair_term``) with dispatchers: float32 C-contiguous arrays go to a compiled loop,
+anything else (float64 work, views) to the NumPy function. Each loop does the same float32
+operations in the same order as the NumPy function it stands for, so the results are the
+same bits (the tests check this on whole updates) and the same seed gives the same run with
+or without numba. NumPy runs each elementwise operation as its own pass over memory; a loop
+here makes one pass. In this package "kernel" means the GED kernel phi of ``ged.py`` (and
+OpenBLAS's kernel sets), never these loops; only the words a user has already seen keep
+"kernels": ``backend()``'s "fused kernels" (recorded in config.json), the warning of a numba
+that cannot compile, and ``switch_problem()``'s sentence.
 
 numba is imported at the first float32 call, not with the package, so ``aced --help``
 stays fast, and float64 work never loads it. Compiled code is cached on disk
@@ -26,7 +31,7 @@ import numpy as np
 
 from .ged import EPS, PowerPhi
 
-ENV_SWITCH = "ACED_NUMBA"  # "0" turns the kernels off
+ENV_SWITCH = "ACED_NUMBA"  # "0" turns the fast loops off
 _OFF, _ON = ("0", "false", "no", "off"), ("", "1", "true", "yes", "on")
 
 _loaded: SimpleNamespace | None = None
@@ -36,7 +41,7 @@ _enabled = _switch.strip().lower() not in _OFF
 
 
 def get() -> SimpleNamespace | None:
-    """The compiled kernels, or None when numba is missing or the kernels are switched off."""
+    """The compiled loops, or None when numba is missing or the fast loops are switched off."""
     if not _enabled:
         return None
     if not _tried:
@@ -45,7 +50,7 @@ def get() -> SimpleNamespace | None:
 
 
 def for_arrays(*arrays: np.ndarray) -> SimpleNamespace | None:
-    """The kernels if they take these arrays, else None. They take plain float32 C-contiguous
+    """The compiled loops if they take these arrays, else None. They take plain float32 C-contiguous
     ndarrays (so that reshapes are views, and writes land in the arrays themselves); this is
     checked first, so float64 work (the bandit, the gradient checks) never loads numba."""
     if all(type(a) is np.ndarray and a.dtype == np.float32 and a.flags.c_contiguous for a in arrays):
@@ -54,13 +59,16 @@ def for_arrays(*arrays: np.ndarray) -> SimpleNamespace | None:
 
 
 def backend() -> str:
-    """What runs the elementwise passes: "numba X.Y.Z (fused kernels)" or "numpy"."""
-    k = get()
-    return f"numba {k.version} (fused kernels)" if k is not None else "numpy"
+    """What runs the elementwise passes: "numba X.Y.Z (fused kernels)" or "numpy".
+
+    The string is recorded in every run's config.json (its versions' "kernels") and printed by
+    ``aced bench``, so it keeps the words it was first written with."""
+    loops = get()
+    return f"numba {loops.version} (fused kernels)" if loops is not None else "numpy"
 
 
 def enabled() -> bool:
-    """Whether the kernels are switched on (they run only if numba is installed too)."""
+    """Whether the fast loops are switched on (they run only if numba is installed too)."""
     return _enabled
 
 
@@ -75,14 +83,14 @@ def switch_problem() -> str | None:
 
 
 def available() -> bool:
-    """Whether numba is installed (whether or not the kernels are switched on)."""
+    """Whether numba is installed (whether or not the fast loops are switched on)."""
     with use(True):
         return get() is not None
 
 
 @contextlib.contextmanager
 def use(enabled: bool):
-    """Switch the kernels on or off inside a block (tests and ``aced bench`` compare both)."""
+    """Switch the fast loops on or off inside a block (tests and ``aced bench`` compare both)."""
     global _enabled
     before, _enabled = _enabled, bool(enabled)
     try:
@@ -136,26 +144,26 @@ def _members(y: np.ndarray) -> int:
 
 
 def bias_relu(y, b):
-    k = for_arrays(y, b)
-    if k is None or b.size != _members(y) * y.shape[-1]:
+    loops = for_arrays(y, b)
+    if loops is None or b.size != _members(y) * y.shape[-1]:
         return _reference["nn.bias_relu"](y, b)
-    k.bias_relu(y.reshape((_members(y),) + y.shape[-2:]), b.reshape(_members(y), 1, y.shape[-1]))
+    loops.bias_relu(y.reshape((_members(y),) + y.shape[-2:]), b.reshape(_members(y), 1, y.shape[-1]))
     return y
 
 
 def relu_backward_rows(h, rows, d):
-    k = for_arrays(h, d) if h.ndim == 2 and rows.dtype == np.intp and rows.flags.c_contiguous else None
-    if k is None:
+    loops = for_arrays(h, d) if h.ndim == 2 and rows.dtype == np.intp and rows.flags.c_contiguous else None
+    if loops is None:
         return _reference["nn.relu_backward_rows"](h, rows, d)
-    k.relu_backward_rows(h, rows, d)
+    loops.relu_backward_rows(h, rows, d)
     return d
 
 
 def adam_update(p, g, m, v, t, lr, beta1, beta2, eps):
-    k = for_arrays(p, g, m, v) if p.shape == g.shape else None
-    if k is None:
+    loops = for_arrays(p, g, m, v) if p.shape == g.shape else None
+    if loops is None:
         return _reference["nn.adam_update"](p, g, m, v, t, lr, beta1, beta2, eps)
-    k.adam(
+    loops.adam(
         p.reshape(-1),
         g.reshape(-1),
         m.reshape(-1),
@@ -172,10 +180,10 @@ def adam_update(p, g, m, v, t, lr, beta1, beta2, eps):
 
 
 def polyak_array(target, online, tau):
-    k = for_arrays(target, online) if target.shape == online.shape else None
-    if k is None:
+    loops = for_arrays(target, online) if target.shape == online.shape else None
+    if loops is None:
         return _reference["nn.polyak_array"](target, online, tau)
-    k.polyak(target.reshape(-1), online.reshape(-1), _f32(tau), _f32(1 - tau))
+    loops.polyak(target.reshape(-1), online.reshape(-1), _f32(tau), _f32(1 - tau))
 
 
 _EMPTY = np.empty((0, 0), dtype=np.float32)
@@ -183,8 +191,8 @@ _EMPTY = np.empty((0, 0), dtype=np.float32)
 
 def pair_term(a, phi, per_dim=True, need_grad=True):
     sqrt_power = isinstance(phi, PowerPhi) and phi.k in (0.5, 0.25)  # phi by square roots only
-    k = for_arrays(a) if per_dim and sqrt_power else None
-    if k is None:
+    loops = for_arrays(a) if per_dim and sqrt_power else None
+    if loops is None:
         return _reference["ged.pair_term"](a, phi, per_dim, need_grad)
     n_samples, batch, n_dim = a.shape
     scale = 2.0 / (n_samples * (n_samples - 1))
@@ -192,7 +200,7 @@ def pair_term(a, phi, per_dim=True, need_grad=True):
     sums = np.empty(batch * n_dim, dtype=np.float32)  # phi summed over the pairs, per (state, dimension)
     grad = np.empty_like(flat) if need_grad else _EMPTY
     block = np.empty((n_samples - 1, flat.shape[1]), dtype=np.float32) if need_grad else _EMPTY
-    k.power_pairs(flat, phi.k == 0.25, _f32(EPS), _f32(phi.k), _f32(2.0 * scale), need_grad, sums, grad, block)
+    loops.power_pairs(flat, phi.k == 0.25, _f32(EPS), _f32(phi.k), _f32(2.0 * scale), need_grad, sums, grad, block)
     value = scale * sums.reshape(batch, n_dim).sum(axis=-1)
     return value, grad.reshape(a.shape) if need_grad else None
 
@@ -215,7 +223,7 @@ def install() -> None:
 
 
 # ---------------------------------------------------------------------------
-# The kernels, as plain Python loops (numba compiles them). Arrays are C-contiguous
+# The loops, as plain Python (numba compiles them). Arrays are C-contiguous
 # float32; the scalars are float32 too, so that no operation is done in float64.
 
 
@@ -256,7 +264,7 @@ def _polyak(t, p, tau, keep):
 
 
 def _power_pairs(a, quarter, eps, k, factor, need_grad, sums, grad, block):
-    """ged._pair_term for phi = power-0.25 (``quarter``) or power-0.5, per dimension.
+    """``ged.pair_term`` for phi = power-0.25 (``quarter``) or power-0.5, per dimension.
 
     a (N, M): the N samples of M = B n (state, dimension) columns. Pairs i < j in the
     offset-block order of ``ged._offset_blocks``. sums (M,) gets sum over pairs of

@@ -1,4 +1,4 @@
-"""The optional fused kernels (kernels.py) against the NumPy code they replace, bit for bit."""
+"""The optional fast loops (fast.py, numba) against the NumPy code they replace, bit for bit."""
 
 import os
 import subprocess
@@ -8,23 +8,23 @@ from collections import Counter
 import numpy as np
 import pytest
 
-from aced_cli import ged, kernels, nn
+from aced_cli import fast, ged, nn
 from aced_cli.experiments import bench
 from aced_cli.training import runtime
 from aced_cli.training.config import TrainConfig
 
-needs_numba = pytest.mark.skipif(not kernels.available(), reason="numba is not installed (aced-cli[fast])")
-KERNELS = ("adam", "bias_relu", "relu_backward_rows", "polyak", "power_pairs")
+needs_numba = pytest.mark.skipif(not fast.available(), reason="numba is not installed (aced-cli[fast])")
+LOOPS = ("adam", "bias_relu", "relu_backward_rows", "polyak", "power_pairs")
 
 
 @pytest.fixture
 def calls(monkeypatch):
-    """Counts the calls of each compiled kernel, switched on for the test (these are the kernels'
+    """Counts the calls of each compiled loop, switched on for the test (these are the loops'
     own tests: they run under ACED_NUMBA=0 too, wherever numba is installed)."""
     count = Counter()
-    with kernels.use(True):
-        loaded = kernels.get()
-        for name in KERNELS:
+    with fast.use(True):
+        loaded = fast.get()
+        for name in LOOPS:
             fn = getattr(loaded, name)
 
             def spy(*args, _fn=fn, _name=name):
@@ -36,11 +36,11 @@ def calls(monkeypatch):
 
 
 def both(fn, *arrays):
-    """fn on copies of ``arrays`` with the kernels on, then off: the two lists of (modified) copies."""
+    """fn on copies of ``arrays`` with the fast loops on, then off: the two lists of (modified) copies."""
     out = []
     for on in (True, False):
         copies = [a.copy() for a in arrays]
-        with kernels.use(on), np.errstate(all="ignore"):  # the huge values overflow, alike in both
+        with fast.use(on), np.errstate(all="ignore"):  # the huge values overflow, alike in both
             fn(*copies)
         out.append(copies)
     return out
@@ -96,7 +96,7 @@ def test_one_output_ensemble_backward_matches_numpy(calls, selected):
     member = (rng.random(40) < 0.5).astype(np.intp)
     out = []
     for on in (True, False):
-        with kernels.use(on), np.errstate(all="ignore"):
+        with fast.use(on), np.errstate(all="ignore"):
             y, cache = nn.forward(params, x)
             dy = awkward(np.random.default_rng(9), (40, 1))
             if selected:
@@ -118,7 +118,7 @@ def test_adam_matches_numpy_over_many_steps(calls):
         params["log_alpha"] = np.zeros(1)
         opt = nn.Adam(params, lr=1e-3)
         grad_rng = np.random.default_rng(5)
-        with kernels.use(on):
+        with fast.use(on):
             for step in range(60):
                 grads = {
                     k: (grad_rng.standard_normal(p.shape) * 10.0 ** grad_rng.integers(-8, 3)).astype(p.dtype)
@@ -140,7 +140,7 @@ def test_polyak_matches_numpy(calls):
     runs = []
     for on in (True, False):
         t = {k: v.copy() for k, v in target.items()}
-        with kernels.use(on):
+        with fast.use(on):
             for _ in range(25):
                 nn.polyak_update(t, online, 0.005)
         runs.append(list(t.values()))
@@ -161,12 +161,12 @@ def test_polyak_matches_numpy(calls):
     ],
     ids=["dm", "sg", "nn", "gm", "sac", "sg-n8-nq2"],
 )
-def test_whole_updates_are_bit_identical_with_and_without_the_kernels(calls, overrides):
+def test_whole_updates_are_bit_identical_with_and_without_the_fast_loops(calls, overrides):
     """Same seed, same run, numba or not: every array of the agent after 8 full-size updates."""
     config = TrainConfig(**overrides)
     states = []
     for on in (True, False):
-        with kernels.use(on):
+        with fast.use(on):
             agent, batches, rng = bench.agent_and_batches(config, 11, 3)
             for i in range(8):
                 agent.update(batches[i % 4], rng)
@@ -175,7 +175,7 @@ def test_whole_updates_are_bit_identical_with_and_without_the_kernels(calls, ove
     assert fused.keys() == ref.keys()
     assert_same_bits([fused[k] for k in sorted(fused)], [ref[k] for k in sorted(ref)])
     no_ged = overrides.get("reg") == "entropy"  # SAC has no GED regularizer
-    assert all(calls[name] > 0 for name in KERNELS if not (no_ged and name == "power_pairs"))
+    assert all(calls[name] > 0 for name in LOOPS if not (no_ged and name == "power_pairs"))
 
 
 @needs_numba
@@ -191,7 +191,7 @@ def test_the_power_pair_term_matches_numpy(calls, n_samples, phi, need_grad):
     a[0, 8, 0] = np.nan  # a diverged action: NaN for its state (alike in both), the others stay finite
     out = []
     for on in (True, False):
-        with kernels.use(on), np.errstate(invalid="ignore"):
+        with fast.use(on), np.errstate(invalid="ignore"):
             out.append(ged.regularizer_value_and_grad(a, phi, need_grad=need_grad, dtype=np.float32))
     assert calls["power_pairs"] == 1
     assert np.isnan(out[1][0][8]) and np.isfinite(out[1][0][9:]).all()
@@ -220,7 +220,7 @@ def test_other_pair_terms_take_the_numpy_path(calls, phi, per_dim, dtype):
 
 @needs_numba
 def test_other_arrays_take_the_numpy_path(calls):
-    """float64 and non-contiguous arrays are left to NumPy, with the same results as with the kernels off."""
+    """float64 and non-contiguous arrays are left to NumPy, with the same results as with the fast loops off."""
     rng = np.random.default_rng(7)
     y64, b64 = rng.standard_normal((2, 6, 5)), rng.standard_normal((2, 1, 5))
     h_t = rng.standard_normal((5, 6)).astype(np.float32).T  # a transposed view
@@ -236,7 +236,7 @@ def test_other_arrays_take_the_numpy_path(calls):
         on, off = [], []
         for out, flag in ((on, True), (off, False)):
             copies = [np.array(a, order="K") if a.flags.c_contiguous else a.copy(order="F") for a in arrays]
-            with kernels.use(flag):
+            with fast.use(flag):
                 fn(*copies)
             out.extend(copies)
         assert_same_bits(on, off)
@@ -245,40 +245,40 @@ def test_other_arrays_take_the_numpy_path(calls):
 
 def test_without_numba_everything_runs_on_numpy(monkeypatch):
     monkeypatch.setitem(sys.modules, "numba", None)  # "import numba" now raises ImportError
-    monkeypatch.setattr(kernels, "_tried", False)
-    monkeypatch.setattr(kernels, "_loaded", None)
-    with kernels.use(True):
-        assert kernels.get() is None and kernels.backend() == "numpy" and not kernels.available()
+    monkeypatch.setattr(fast, "_tried", False)
+    monkeypatch.setattr(fast, "_loaded", None)
+    with fast.use(True):
+        assert fast.get() is None and fast.backend() == "numpy" and not fast.available()
         agent, batches, rng = bench.agent_and_batches(TrainConfig(hidden=(8, 8), batch_size=16), 3, 1)
         metrics = agent.update(batches[0], rng)
     assert np.isfinite(metrics["q_loss"])
 
 
-def test_the_environment_switch_turns_the_kernels_off():
-    code = "from aced_cli import kernels; print(kernels.backend())"
-    env = {**os.environ, kernels.ENV_SWITCH: "0"}
+def test_the_environment_switch_turns_the_fast_loops_off():
+    code = "from aced_cli import fast; print(fast.backend())"
+    env = {**os.environ, fast.ENV_SWITCH: "0"}
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "numpy"
 
 
-def test_runs_record_what_ran_the_kernels():
-    assert runtime.library_versions()["kernels"] == kernels.backend()
-    assert kernels.backend().startswith("numba ") == (kernels.available() and kernels.enabled())
+def test_runs_record_what_ran_the_elementwise_passes():
+    assert runtime.library_versions()["kernels"] == fast.backend()
+    assert fast.backend().startswith("numba ") == (fast.available() and fast.enabled())
 
 
 @needs_numba
-def test_bench_times_the_default_update_without_the_kernels_too():
+def test_bench_times_the_default_update_without_the_fast_loops_too():
     configs = {"dm": TrainConfig(hidden=(8, 8), batch_size=16), "dm numpy": TrainConfig(hidden=(8, 8), batch_size=16)}
     count = Counter()
-    real = kernels.get
+    real = fast.get
 
     def counting_get():
         k = real()
         count["on" if k is not None else "off"] += 1
         return k
 
-    with pytest.MonkeyPatch.context() as mp, kernels.use(True):
-        mp.setattr(kernels, "get", counting_get)
+    with pytest.MonkeyPatch.context() as mp, fast.use(True):
+        mp.setattr(fast, "get", counting_get)
         rates = bench.update_rates(configs, 3, 1, updates=2, rounds=1, numpy_only=("dm numpy",))
     assert rates.keys() == configs.keys() and count["on"] > 0 and count["off"] > 0
 
@@ -291,11 +291,11 @@ def test_a_numba_that_cannot_compile_warns_and_leaves_numpy(monkeypatch):
         raise RuntimeError("no LLVM target for this CPU")
 
     monkeypatch.setattr(numba, "njit", broken)
-    monkeypatch.setattr(kernels, "_tried", False)
-    monkeypatch.setattr(kernels, "_loaded", None)
-    with kernels.use(True), pytest.warns(RuntimeWarning, match="could not compile the fused kernels.*no LLVM target"):
-        assert kernels.get() is None
-    assert kernels.backend() == "numpy"
+    monkeypatch.setattr(fast, "_tried", False)
+    monkeypatch.setattr(fast, "_loaded", None)
+    with fast.use(True), pytest.warns(RuntimeWarning, match="could not compile the fused kernels.*no LLVM target"):
+        assert fast.get() is None
+    assert fast.backend() == "numpy"
 
 
 def test_float64_work_never_loads_numba():
@@ -317,7 +317,7 @@ def test_an_environment_switch_neither_on_nor_off_is_said_and_read_as_on(tmp_pat
     args = ["sweep", "--envs", "Pendulum-v1", "--variants", "sac", "--seeds", "1", "--dry-run", "--out"]
     proc = subprocess.run(
         [sys.executable, "-m", "aced_cli", *args, str(tmp_path / "sw")],
-        env={**os.environ, kernels.ENV_SWITCH: "maybe"},
+        env={**os.environ, fast.ENV_SWITCH: "maybe"},
         capture_output=True,
         text=True,
         timeout=300,
@@ -327,8 +327,8 @@ def test_an_environment_switch_neither_on_nor_off_is_said_and_read_as_on(tmp_pat
         "aced: warning: ACED_NUMBA=maybe is neither off (0, false, no, off) nor on (1, true, yes, on): "
         "read as on, the numba kernels running where numba is installed\n"
     )
-    code = "from aced_cli import kernels; print(kernels.enabled())"
+    code = "from aced_cli import fast; print(fast.enabled())"
     for value, on in (("maybe", True), ("Off", False), (" yes ", True)):
-        env = {**os.environ, kernels.ENV_SWITCH: value}
+        env = {**os.environ, fast.ENV_SWITCH: value}
         out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
         assert out.stdout.strip() == str(on)

@@ -1,7 +1,7 @@
 """Which compiled primitive earns its place: the update's thread CPU time with each one in turn
 back on its NumPy function, against all compiled, in one process (docs/performance.md).
 
-    python benchmarks/kernels_ab.py [ROUNDS]
+    python benchmarks/fast_ab.py [ROUNDS]
 
 Needs numba (aced-cli[fast]). Thread CPU time does not count the waits for a busy core, and
 the variants take turns in a shuffled order each round, so the ratios hold on a shared machine.
@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from aced_cli import ged, kernels, nn
+from aced_cli import fast, ged, nn
 from aced_cli.agent.aced import Agent
 from aced_cli.experiments.bench import synthetic_batch
 from aced_cli.training.config import TrainConfig
@@ -36,16 +36,16 @@ def cpu_seconds_per_update(agent, batches, rng, updates: int) -> float:
 
 
 def main(rounds: int) -> None:
-    if not kernels.available():
+    if not fast.available():
         sys.exit("numba is not installed: pip install -e '.[fast]'")
     set_blas_threads(1)
     keep_freed_memory()
-    dispatch = {key: getattr(MODULES[key.split(".")[0]], key.split(".")[1]) for key in kernels._reference}
+    dispatch = {key: getattr(MODULES[key.split(".")[0]], key.split(".")[1]) for key in fast._reference}
 
     def use_numpy_for(keys: set) -> None:
         for key, fn in dispatch.items():
             module, name = key.split(".")
-            setattr(MODULES[module], name, kernels._reference[key] if key in keys else fn)
+            setattr(MODULES[module], name, fast._reference[key] if key in keys else fn)
 
     variants = {"all compiled": set(), "all NumPy": set(dispatch), **{f"{k} NumPy": {k} for k in dispatch}}
     agents = {}
