@@ -1,5 +1,8 @@
 """aced: ACED, the actor-critic with generalized energy distance (NeurIPS 2020), in pure NumPy.
 
+The paper: https://proceedings.neurips.cc/paper/2020/hash/9cafd121ba982e6de30ffdf5ada9ce2e-Abstract.html
+The authors' code: https://github.com/MIRALab-USTC/RL-ACED
+
 import aced_cli
 result = aced_cli.train(env="Pendulum-v1", steps=12_000, learning_starts=1_000)
 policy = aced_cli.load_policy(result.run_dir / "best.npz")

@@ -10,7 +10,9 @@ unbiased estimator of the paper's eq. (4):
     m(x) = E_{y~U[-1,1]} phi((x - y)^2),  const = n E_{y,y'~U[-1,1]} phi((y - y')^2).
 
 Everything here is vectorised over samples and states, in float64 unless a ``dtype`` says
-otherwise (the agent computes in its networks' float32).
+otherwise (the agent computes in its networks' float32). The authors' values and choices used here
+(eps = 1e-6 in the pair term, the target of ``target_value``) are those of their trainer,
+``mbrl/trainers/aceb_trainer.py`` of https://github.com/MIRALab-USTC/RL-ACED.
 
 This is plain NumPy and the reference. With numba installed, ``aced_cli/fast.py`` replaces one
 function of this module at import (``fast.install``, run by ``aced_cli/__init__.py``):

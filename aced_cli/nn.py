@@ -40,7 +40,9 @@ def init_mlp(
     """Parameters of an MLP with layer sizes ``(in, hidden..., out)``.
 
     ``scheme="torch"``: PyTorch's default ``nn.Linear``, weights and biases uniform in
-    +-1/sqrt(fan_in). ``scheme="fanin"``: the authors' released code (He-uniform weights),
+    +-1/sqrt(fan_in). ``scheme="fanin"``: the authors' released code (He-uniform weights;
+    ``mbrl/torch_modules/linear.py`` and ``fanin_init`` in ``mbrl/torch_modules/utils.py`` of
+    https://github.com/MIRALab-USTC/RL-ACED),
     uniform in +-gain sqrt(3 / fan_in) with gain sqrt(2) before a ReLU and 1 on the linear
     output layer, so a weight's std is gain / sqrt(fan_in); biases as in ``torch``
     (docs/maths.md, "Initialisation"). Both draw the same uniforms in the same order.

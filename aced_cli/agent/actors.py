@@ -10,7 +10,9 @@ Every actor has the same four calls, with parameters passed in and nothing store
 ``dm`` Dirac mixture (the default), ``sg`` squashed Gaussian (also the SAC actor:
 ``log_prob(cache)`` and a ``d_logp`` argument to ``backward``), ``nf`` normalizing flow
 (the same two, with radial flows between the Gaussian and the tanh), ``nn`` noisy network,
-``gm`` generator.
+``gm`` generator. The nf policy's four radial blocks (``NF_BLOCKS``) and the Dirac mixture's 32
+atoms are the authors' (``mbrl/policies/normalizing_flow_policy.py`` and ``multi_head_policy.py``
+of https://github.com/MIRALab-USTC/RL-ACED).
 """
 
 from __future__ import annotations

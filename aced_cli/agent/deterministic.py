@@ -6,6 +6,11 @@ policy gradient through Q_1. DDPG is the authors' re-tuned DDPG ("OurDDPG"): one
 network updated at every step. TD3 adds the three changes of its paper, each a few lines below:
 twin critics with the clipped double-Q target, target policy smoothing, and the actor and the
 targets updated every ``policy_delay`` critic updates (docs/baselines.md).
+
+That code is https://github.com/sfujim/TD3, which "the authors' code" below means: ``TD3.py``,
+``OurDDPG.py`` (the re-tuned DDPG followed here; its ``DDPG.py`` is Lillicrap et al.'s, which is
+not) and ``main.py``, whose defaults these are (exploration noise 0.1, smoothing noise 0.2 clipped
+to 0.5, policy delay 2, batch 256, tau 0.005) and where a time limit does not stop the bootstrap.
 """
 
 from __future__ import annotations

@@ -61,7 +61,8 @@ class Regularizer(ABC):
     def target_value(self, act_dim: int, std: float) -> float:
         """T of the automatic alpha, for actions of ``act_dim`` dimensions: for the sample-based
         regularizers, the held value (``held_value``) of the law of tanh(std Z), Z ~ N(0, I_n)
-        (the authors' heuristic)."""
+        (the authors' heuristic: ``get_recommended_target`` in ``mbrl/trainers/aceb_trainer.py`` of
+        https://github.com/MIRALab-USTC/RL-ACED)."""
 
     def held_value(self, actions: np.ndarray, value: np.ndarray) -> np.ndarray:
         """What automatic alpha pushes towards T, per state (B,), from the samples (N, B, n) and their

@@ -57,6 +57,9 @@ PRESETS = {
             {"target_of": "spread"},
             "the defaults, alpha holding the samples' spread instead of F (not the paper's; docs/reproduction.md)",
         ),
+        # the authors' released settings, of https://github.com/MIRALab-USTC/RL-ACED: the init of
+        # mbrl/torch_modules/linear.py and utils.py (fanin_init), N = 32 of configs/aceb/aceb.json (sample_number),
+        # their SAC of configs/sac.json with the same init
         Variant(
             "dm-fanin",
             {"init": "fanin"},
