@@ -225,7 +225,7 @@ def test_the_committed_table3_runs_read_as_they_were_written(tmp_path):
     runs = find_runs([results])
     assert runs and {r.config.n_samples for r in runs} == {1, 2}
     report = rp.build(runs, horizon=200_000)
-    # Table 3's two variants, and the Figure 2 baselines as their runs land (issue 23)
+    # Table 3's two variants, and the Figure 2 baselines (the TD3 and DDPG runs) as their runs land
     assert {"dm-power-0.25", "sac"} <= {g.label for g in report.groups} <= {"dm-power-0.25", "sac", "td3", "ddpg"}
     assert all(r.config.n_samples == 1 for r in runs if r.config.reg == "entropy")
 
