@@ -166,7 +166,7 @@ def load_agent_checkpoint(path: str | Path, weights_only: bool = False):
         agent.load_state_dict(arrays, weights_only=weights_only)
     except (KeyError, TypeError, ValueError) as exc:
         raise CheckpointError(f"{path} does not match its own metadata: {exc}") from None
-    # training never saves a non-finite value (trainer.check_parameters): such a file was damaged
+    # training never saves a non-finite value (divergence.check_parameters): such a file was damaged
     for name, arr in arrays.items():
         if arr.dtype.kind in "fc" and not np.all(np.isfinite(arr)):
             raise CheckpointError(f"{path} holds a non-finite value (NaN or infinity) in '{name}'; refusing to load it")

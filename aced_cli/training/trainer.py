@@ -441,7 +441,7 @@ def train(
     The loop computes with subnormal floats flushed to zero, as ``aced train`` does, so the
     same seed gives the same run from Python and from the command. The process-wide speed
     settings of the command (BLAS threads, the allocator) are the caller's: ``threads`` is only
-    recorded; ``with aced_cli.runtime.process_settings(threads): train(...)`` applies them.
+    recorded; ``with aced_cli.training.runtime.process_settings(threads): train(...)`` applies them.
     """
     from rich.console import Console
 
