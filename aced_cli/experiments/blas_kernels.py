@@ -1,9 +1,9 @@
 """``aced bench --blas-kernels``: which of OpenBLAS's x86-64 kernels runs this machine's update fastest.
 
-OpenBLAS picks its kernels by the CPU it finds; ``OPENBLAS_CORETYPE`` makes it run others. On the
+OpenBLAS picks its kernels by the CPU it finds; ``OPENBLAS_CORETYPE`` makes it run others. On some
 hosts this project ran on, the pick was not the fastest for the update's small matrices at one
-thread: AVX-512 kernels took 0.72x the time on an Intel Xeon, and on an AMD EPYC the Sandybridge
-kernels ran one thread 2.2x as fast as the Haswell ones it picked (docs/performance.md). The
+thread (docs/performance.md has the measurements: its 2026-12-17 sections on an Intel Xeon with
+AVX-512 and on an AMD EPYC host, and which kernel set was faster on each). The
 variable is read once, when the library loads, so each kernel is timed in a process of its own
 (``probe``); one whose instructions the CPU lacks is reported from there (aced_cli leaves out, as it
 loads, a set ``runtime.KERNEL_NEEDS`` says this CPU cannot run; any other dies of SIGILL there, not
