@@ -10,6 +10,12 @@ A network can be a *stacked ensemble* of E independent members: weights of shape
 (E, in, out), biases (E, 1, out), one batched matmul for all members. The twin
 critics are E = 2. Input (B, in) is shared by every member; (E, B, in) gives each
 member its own rows. Output is (E, B, out).
+
+This is plain NumPy and the reference. With numba installed, ``aced_cli/fast.py`` replaces four
+functions of this module at import (``fast.install``, run by ``aced_cli/__init__.py``):
+``bias_relu``, ``relu_backward_rows``, ``adam_update`` and ``polyak_array``, each by a dispatcher
+that sends float32 C-contiguous arrays to a compiled loop with the same results bit for bit and
+anything else to the function here.
 """
 
 from __future__ import annotations
@@ -34,7 +40,9 @@ def init_mlp(
     """Parameters of an MLP with layer sizes ``(in, hidden..., out)``.
 
     ``scheme="torch"``: PyTorch's default ``nn.Linear``, weights and biases uniform in
-    +-1/sqrt(fan_in). ``scheme="fanin"``: the authors' released code (He-uniform weights),
+    +-1/sqrt(fan_in). ``scheme="fanin"``: the authors' released code (He-uniform weights;
+    ``mbrl/torch_modules/linear.py`` and ``fanin_init`` in ``mbrl/torch_modules/utils.py`` of
+    https://github.com/MIRALab-USTC/RL-ACED),
     uniform in +-gain sqrt(3 / fan_in) with gain sqrt(2) before a ReLU and 1 on the linear
     output layer, so a weight's std is gain / sqrt(fan_in); biases as in ``torch``
     (docs/maths.md, "Initialisation"). Both draw the same uniforms in the same order.

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import kernels
+from .. import fast
 from ..agent import make_agent
 from ..agent.base import Algorithm
 from ..agent.buffer import ReplayBuffer
@@ -328,7 +328,7 @@ class Trainer:
         facts = {
             "obs/act dims": f"{self.spaces['obs_dim']}/{self.spaces['act_dim']}",
             **{name.replace("_", " "): fmt_target(value) for name, value in self.agent.facts().items()},
-            "kernels": kernels.backend(),
+            "kernels": fast.backend(),
             "run folder": str(self.run_dir),
         }
         if resumed:
@@ -441,7 +441,7 @@ def train(
     The loop computes with subnormal floats flushed to zero, as ``aced train`` does, so the
     same seed gives the same run from Python and from the command. The process-wide speed
     settings of the command (BLAS threads, the allocator) are the caller's: ``threads`` is only
-    recorded; ``with aced_cli.runtime.process_settings(threads): train(...)`` applies them.
+    recorded; ``with aced_cli.training.runtime.process_settings(threads): train(...)`` applies them.
     """
     from rich.console import Console
 
