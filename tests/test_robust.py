@@ -91,6 +91,46 @@ def test_resume_mid_episode_starts_a_fresh_episode(tmp_path):
     np.testing.assert_array_equal(buf.obs[251], buf.next_obs[250])
 
 
+def test_a_trainers_state_loaded_into_a_fresh_trainer_continues_as_the_trainer_would(tmp_path):
+    """Trainer.state_dict round-trips: loaded (with the agent's and the buffer's) into a fresh trainer of
+    the same config, it gives the same state back, and the two trainers then run the same 200 steps."""
+    from rich.console import Console
+
+    from aced_cli.training.config import TrainConfig
+    from aced_cli.training.trainer import Trainer
+
+    config = TrainConfig(env="Pendulum-v1", steps=600, learning_starts=150, eval_every=200, seed=5, **TINY)
+
+    def trainer(name):
+        (tmp_path / name).mkdir()
+        return Trainer(config, tmp_path / name, Console(), quiet=True)
+
+    a = trainer("a")
+    a.run(callback=lambda row: row["step"] < 400)  # stopped at 400, an episode boundary
+    saved = a.state_dict()
+    assert saved["step"] == 400 and saved["episodes"] == 2 and saved["n_evaluations"] == 2
+    b = trainer("b")
+    assert b.state_dict() != saved
+    b.agent.load_state_dict(a.agent.state_dict())
+    b.buffer.load_state_dict(a.buffer.state_dict())
+    b.load_state_dict(saved)
+    assert b.state_dict() == saved
+    # the next 200 steps: the env's reset at 401, the updates, the evaluation at 600 (the eval env's RNG)
+    a.run()
+    b.run()
+    assert_bit_identical(arrays_of(tmp_path / "a"), arrays_of(tmp_path / "b"))
+    assert_bit_identical(a.buffer.state_dict(), b.buffer.state_dict())
+    state_a, state_b = a.state_dict(), b.state_dict()
+    assert state_a["step"] == 600
+    for key in state_a.keys() - {"elapsed_s", "evaluations"}:
+        assert state_a[key] == state_b[key], key
+    rows = [
+        [{k: v for k, v in r.items() if k not in ("time", "steps_per_s")} for r in s["evaluations"]]
+        for s in (state_a, state_b)
+    ]
+    assert len(rows[0]) == 3 and rows[0] == rows[1]
+
+
 def test_resume_writes_a_lost_or_broken_config_json_anew(tmp_path):
     run = tmp_path / "run"
     aced_cli.train(env="Pendulum-v1", steps=100, learning_starts=50, eval_every=0, quiet=True, out=run, **TINY)

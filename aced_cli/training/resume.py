@@ -11,7 +11,6 @@ import numpy as np
 from ..errors import warn
 from ..files import remove_stale_temps
 from . import checkpoint
-from .envs import set_env_rng_state
 from .folder import RunError, count_rows, read_progress_strict, replaced_rows, run_folder_lock
 from .trainer import Trainer, TrainResult
 
@@ -64,16 +63,8 @@ def restore(
     broken = next((name for name, a in arrays.items() if a.dtype.kind == "f" and not np.isfinite(a).all()), None)
     if broken is not None:  # save never writes one: the file was damaged, and would train on NaN
         raise RunError(f"--resume {run_dir}: checkpoint.npz holds a non-finite value in '{broken}'")
-    trainer.step, trainer.episodes = state["step"], state["episodes"]
-    trainer.last_train_return, trainer.best_eval = state["last_train_return"], state["best_eval"]
-    trainer.last_eval, trainer.elapsed_before = state["last_eval"], state["elapsed_s"]
-    trainer.rng.bit_generator.state = state["rng"]
-    set_env_rng_state(trainer.env, state["env_rng"])
-    if trainer.eval_env is not None and state.get("eval_env_rng") is not None:
-        set_env_rng_state(trainer.eval_env, state["eval_env_rng"])
-    trainer.evaluations = resumed_evaluations(run_dir, state)
-    trainer.metrics = dict(state.get("metrics") or {})  # a checkpoint from before they were saved: none
-    trainer.resumed_mid_episode = bool(state["in_episode"])
+    # the evaluations so far: the checkpoint's, or progress.csv's rows for a checkpoint written before it held them
+    trainer.load_state_dict({**state, "evaluations": resumed_evaluations(run_dir, state)})
     remove_stale_temps(run_dir)
     return trainer
 

@@ -26,7 +26,16 @@ from .clock import Clock
 from .config import TrainConfig, validate
 from .display import Reporter, fmt_target, settings_table, summary_table
 from .divergence import TrainingDiverged, check_action, check_metrics, check_parameters
-from .envs import ActionScaler, EnvFailure, env_rng_state, make_env, reset_env, space_signature, step_env
+from .envs import (
+    ActionScaler,
+    EnvFailure,
+    env_rng_state,
+    make_env,
+    reset_env,
+    set_env_rng_state,
+    space_signature,
+    step_env,
+)
 from .evaluation import evaluate
 from .folder import (
     ProgressLog,
@@ -67,8 +76,9 @@ class TrainResult:
 class Trainer:
     """One run: the envs, the agent, the buffer, the Generator, the counters, the run folder.
 
-    Everything that decides what happens next is saved by ``save`` and restored by
-    ``resume.restore``, so a resumed run continues as the uninterrupted one would.
+    Everything that decides what happens next is in three states: the agent's, the buffer's and
+    the loop's own (``state_dict``). ``save`` writes them and ``resume.restore`` loads them back,
+    so a resumed run continues as the uninterrupted one would.
     An episode is reset lazily at the start of the step after it ended: a checkpoint
     taken on an episode boundary then holds the env's RNG before that reset. A checkpoint
     taken mid-episode cannot hold the simulator's state: the resumed run starts a fresh
@@ -111,7 +121,7 @@ class Trainer:
         self.elapsed_before = 0.0  # seconds spent in earlier sessions of a resumed run
         self.clock: Clock | None = None  # this session's, from the start of run()
         self.saved_step = None  # the step of the last checkpoint.npz written
-        self.resumed_mid_episode = False  # set by resume(): the episode in flight was lost
+        self.resumed_mid_episode = False  # set by load_state_dict: the episode in flight was lost
         self.board: tensorboard.Board | None = None  # this session's event file, with --tensorboard
         # the first reset of each env is seeded from the run's Generator; later ones continue the env's own RNG
         reset_env(config.env, self.env, seed=int(self.rng.integers(2**31)))
@@ -360,8 +370,16 @@ class Trainer:
     def write_config(self) -> None:
         write_config(self.run_dir, self.config, self.spaces, self.agent.facts())
 
-    def _meta(self, **extra) -> dict:
-        state = {
+    def state_dict(self) -> dict:
+        """The loop's own state, as plain JSON values (copies): what the agent and the buffer do not hold.
+
+        Its counters (``step``, ``episodes``, ``in_episode``), the last training return, the best and
+        the last evaluation, the evaluations so far (progress.csv's rows) and their number, the last
+        value of each metric, the states of the run's Generator and of the two envs' RNGs, and the
+        seconds spent so far (``elapsed_s``). It round-trips: ``load_state_dict(state_dict())`` gives a
+        trainer that continues as this one would, but for an episode in flight (see ``load_state_dict``).
+        """
+        return {
             "step": self.step,
             "episodes": self.episodes,
             "in_episode": self.obs is not None,
@@ -369,15 +387,38 @@ class Trainer:
             "best_eval": self.best_eval,
             "last_eval": self.last_eval,
             "n_evaluations": len(self.evaluations),
-            "evaluations": self.evaluations,  # progress.csv's rows: a resume rewrites the file from these
-            "metrics": self.metrics,
+            "evaluations": [dict(row) for row in self.evaluations],  # a resume rewrites progress.csv from these
+            "metrics": dict(self.metrics),
             "rng": self.rng.bit_generator.state,
             "env_rng": env_rng_state(self.env),
             "eval_env_rng": env_rng_state(self.eval_env) if self.eval_env is not None else None,
             "elapsed_s": self.elapsed_before + self._session_elapsed(),
-            "run_dir": str(self.run_dir),
-            "saved_at": time.strftime("%Y-%m-%dT%H:%M:%S"),
         }
+
+    def load_state_dict(self, state: dict) -> None:
+        """Take the loop's state back from a ``state_dict``, into a trainer of the same config.
+
+        The agent's and the buffer's states are loaded by their own ``load_state_dict``. A state taken
+        mid-episode does not hold the simulator's state: the next step starts a fresh episode
+        (``resumed_mid_episode`` says so). A state without ``metrics`` (a checkpoint from before they
+        were saved) loads with none; ``n_evaluations`` is not read (a resume reads it, to rewrite
+        progress.csv from the checkpoint's ``evaluations``).
+        """
+        self.step, self.episodes = state["step"], state["episodes"]
+        self.last_train_return, self.best_eval = state["last_train_return"], state["best_eval"]
+        self.last_eval, self.elapsed_before = state["last_eval"], state["elapsed_s"]
+        self.rng.bit_generator.state = state["rng"]
+        set_env_rng_state(self.env, state["env_rng"])
+        if self.eval_env is not None and state.get("eval_env_rng") is not None:
+            set_env_rng_state(self.eval_env, state["eval_env_rng"])
+        self.evaluations = [dict(row) for row in state["evaluations"]]
+        self.metrics = dict(state.get("metrics") or {})
+        self.obs, self.ep_return = None, 0.0
+        self.resumed_mid_episode = bool(state["in_episode"])
+
+    def _meta(self, **extra) -> dict:
+        """The checkpoint's metadata: the loop's state under "trainer", with where and when it was written."""
+        state = {**self.state_dict(), "run_dir": str(self.run_dir), "saved_at": time.strftime("%Y-%m-%dT%H:%M:%S")}
         return checkpoint.checkpoint_meta(self.config, self.spaces, self.step, trainer=state, **extra)
 
     def save(self) -> None:
