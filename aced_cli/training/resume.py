@@ -25,6 +25,9 @@ def restore(
 ) -> Trainer:
     """A trainer restored from ``run_dir/checkpoint.npz`` and its buffer; ``steps`` moves the total.
 
+    The folder, the checkpoint's settings and spaces and the progress rows are checked here; the agent,
+    the buffer and the loop (``Trainer.load_state_dict``) each load their own state.
+
     ``threads`` replaces the BLAS threads recorded in the run's settings (the entry point applies them);
     ``tensorboard`` turns the event files on from here (a run that wrote them goes on writing them).
     """
