@@ -428,3 +428,46 @@ def test_a_damaged_sweep_json_names_no_variant_and_the_report_goes_on(raw, tmp_p
         code, out, err = cli(capsys, command, tmp_path)
         assert code == 0 and "sac" in out
         assert len(err) == 1 and "sweep.json" in err[0] and err[0].startswith("aced: warning: ")
+
+
+# ---------------------------------------------------------------------------
+# A checkpoint whose trainer state is damaged
+
+
+@pytest.fixture(scope="module")
+def short_run(tmp_path_factory):
+    run = tmp_path_factory.mktemp("short") / "run"
+    tiny = dict(hidden=(8, 8), batch_size=16, eval_episodes=1)
+    aced_cli.train(env="Pendulum-v1", steps=80, learning_starts=40, eval_every=40, quiet=True, out=run, **tiny)
+    return run
+
+
+@pytest.mark.parametrize(
+    "damage, said",
+    [
+        (lambda s: s.pop("step"), "'step' is missing"),
+        (lambda s: s.update(step="80"), "'step' is \"80\""),
+        (lambda s: s.update(step=-1), "'step' is -1"),
+        (lambda s: s.update(episodes=2.5), "'episodes' is 2.5"),
+        (lambda s: s.update(best_eval="high"), "'best_eval' is \"high\""),
+        (lambda s: s.pop("env_rng"), "'env_rng' is missing"),
+        (lambda s: s.update(rng={"bit_generator": "Nope"}), "damaged: "),
+        (lambda s: s["env_rng"].update(state="x"), "damaged: "),
+    ],
+    ids=["no-step", "step-text", "step-negative", "episodes-float", "best-text", "no-env-rng", "rng", "env-rng"],
+)
+def test_a_damaged_trainer_state_is_one_sentence_and_the_folder_is_kept(damage, said, short_run, tmp_path, capsys):
+    """These ended in a KeyError or NumPy's own ValueError before."""
+    from aced_cli.training.checkpoint import load_npz, save_npz
+
+    run = tmp_path / "run"
+    shutil.copytree(short_run, run)
+    arrays, meta = load_npz(run / "checkpoint.npz")
+    damage(meta["trainer"])
+    save_npz(run / "checkpoint.npz", arrays, meta)
+    before = {p.name: p.read_bytes() for p in run.iterdir() if p.is_file()}
+    code, out, err = cli(capsys, "train", "--resume", run, "--steps", 120, "--quiet")
+    assert code == 2 and len(err) == 1, err
+    assert err[0].startswith(f"aced: error: --resume {run}: the trainer state of its checkpoint.npz is damaged"), err
+    assert said in err[0], err
+    assert {p.name: p.read_bytes() for p in run.iterdir() if p.is_file()} == before  # nothing lost

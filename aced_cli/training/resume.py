@@ -3,6 +3,7 @@ as the uninterrupted run would (``aced train --resume``)."""
 
 from __future__ import annotations
 
+import json
 from dataclasses import replace
 from pathlib import Path
 
@@ -40,6 +41,9 @@ def restore(
     state = meta.get("trainer")
     if state is None:
         raise RunError(f"--resume {run_dir}: its checkpoint.npz holds no trainer state")
+    damaged = damaged_state(state)
+    if damaged:
+        raise RunError(f"--resume {run_dir}: the trainer state of its checkpoint.npz is damaged: {damaged}")
     config = checkpoint.checkpoint_config(run_dir / "checkpoint.npz", meta)
     if steps is not None:
         config = replace(config, steps=steps)
@@ -67,9 +71,41 @@ def restore(
     if broken is not None:  # save never writes one: the file was damaged, and would train on NaN
         raise RunError(f"--resume {run_dir}: checkpoint.npz holds a non-finite value in '{broken}'")
     # the evaluations so far: the checkpoint's, or progress.csv's rows for a checkpoint written before it held them
-    trainer.load_state_dict({**state, "evaluations": resumed_evaluations(run_dir, state)})
+    evaluations = resumed_evaluations(run_dir, state)
+    try:
+        trainer.load_state_dict({**state, "evaluations": evaluations})
+    except (KeyError, TypeError, ValueError) as exc:  # a random generator's state that NumPy cannot take
+        raise RunError(f"--resume {run_dir}: the trainer state of its checkpoint.npz is damaged: {exc}") from None
     remove_stale_temps(run_dir)
     return trainer
+
+
+# what every checkpoint since the first format holds under "trainer", with the JSON type each value has
+TRAINER_STATE = {
+    "step": int,
+    "episodes": int,
+    "in_episode": bool,
+    "n_evaluations": int,
+    "rng": dict,
+    "env_rng": dict,
+    "elapsed_s": (int, float),
+    "last_train_return": (int, float, type(None)),
+    "best_eval": (int, float, type(None)),
+    "last_eval": (int, float, type(None)),
+}
+
+
+def damaged_state(state) -> str | None:
+    """What is wrong with a checkpoint's trainer state (a key missing, a value of another type), or None."""
+    if not isinstance(state, dict):
+        return "it is not an object"
+    for key, kind in TRAINER_STATE.items():
+        if key not in state:
+            return f"'{key}' is missing"
+        value = state[key]
+        if not isinstance(value, kind) or (kind is int and isinstance(value, bool)) or (kind is int and value < 0):
+            return f"'{key}' is {json.dumps(value)[:40]}"
+    return None
 
 
 def resumed_evaluations(run_dir: Path, state: dict) -> list[dict]:
