@@ -1,4 +1,4 @@
-"""The four policy architectures of the paper (docs/maths.md §3), reparameterized and tanh-squashed.
+"""The policies: the paper's four expressive architectures and SAC's squashed Gaussian (docs/maths.md §3).
 
 Every actor has the same four calls, with parameters passed in and nothing stored:
 
