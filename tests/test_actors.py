@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import assert_grads_close, fd_param_grads
+from helpers import assert_grads_close, fd_param_grads
 from hypothesis import given, settings
 from hypothesis import strategies as st
 

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import assert_grads_close, fd_param_grads, numerical_grad
+from helpers import assert_grads_close, fd_param_grads, numerical_grad
 
 from aced_cli import ged, nn
 from aced_cli.agent import actors
@@ -28,7 +28,7 @@ ALPHA = 0.7
 
 
 # ---------------------------------------------------------------------------
-# Helpers (kept here: conftest.py belongs to another suite)
+# Helpers: ACED in float64, a batch, and references written out here
 
 
 def make_agent(seed=0, obs_dim=OBS_DIM, act_dim=ACT_DIM, **cfg) -> Agent:

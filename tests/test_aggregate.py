@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ACED_COLUMNS
+from helpers import ACED_COLUMNS
 from rliable import library, metrics
 
 from aced_cli.cli import main

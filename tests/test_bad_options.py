@@ -13,7 +13,7 @@ import tracemalloc
 
 import numpy as np
 import pytest
-from conftest import assert_one_sentence, run
+from helpers import assert_one_sentence, run
 from test_report import write_run
 
 import aced_cli

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ref_m, ref_phi
+from helpers import ref_m, ref_phi
 from hypothesis import given, settings
 from hypothesis import strategies as st
 

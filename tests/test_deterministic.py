@@ -18,7 +18,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import assert_float32_close, assert_grads_close, fd_param_grads
+from helpers import assert_float32_close, assert_grads_close, fd_param_grads
 
 import aced_cli
 from aced_cli import agent as agents

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import numerical_grad
+from helpers import numerical_grad
 from hypothesis import assume, given
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp

@@ -3,7 +3,7 @@ Jacobian, the density against histograms of its own samples, invertibility for a
 
 import numpy as np
 import pytest
-from conftest import assert_grads_close, fd_param_grads, numerical_grad
+from helpers import assert_grads_close, fd_param_grads, numerical_grad
 
 from aced_cli.agent import actors, flows
 

@@ -6,7 +6,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import ACED_COLUMNS
+from helpers import ACED_COLUMNS
 from test_report import SAC, write_run
 
 from aced_cli.cli import main

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import assert_grads_close, fd_param_grads
+from helpers import assert_grads_close, fd_param_grads
 
 from aced_cli import agent, ged
 from aced_cli.agent import actors, regularizers

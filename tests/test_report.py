@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import ACED_COLUMNS
+from helpers import ACED_COLUMNS
 
 from aced_cli.cli import main
 from aced_cli.experiments import report as rp

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import ref_m, ref_phi
+from helpers import ref_m, ref_phi
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 

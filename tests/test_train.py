@@ -9,8 +9,8 @@ import sys
 import gymnasium as gym
 import numpy as np
 import pytest
-from conftest import ACED_COLUMNS, assert_float32_close
 from gymnasium import spaces
+from helpers import ACED_COLUMNS, assert_float32_close
 
 import aced_cli
 from aced_cli.cli import main

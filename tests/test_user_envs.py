@@ -9,7 +9,7 @@ import os
 import sys
 
 import pytest
-from conftest import assert_one_sentence, run
+from helpers import assert_one_sentence, run
 
 from aced_cli.cli import main
 from aced_cli.experiments.launch import last_error
