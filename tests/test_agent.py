@@ -482,45 +482,7 @@ def test_many_updates_reduce_the_critic_loss():
 
 
 # ---------------------------------------------------------------------------
-# Acting
-
-
-@pytest.mark.parametrize("policy", actors.POLICIES)
-def test_act_shapes_and_deterministic_mode(policy):
-    agent = make_agent(0, policy=policy)
-    obs = np.random.default_rng(0).normal(size=(4, OBS_DIM))
-    np.testing.assert_array_equal(agent.act(obs, deterministic=True), agent.actor.mode(agent.actor_params, obs))
-    single = agent.act(obs[0], np.random.default_rng(1))
-    assert single.shape == (ACT_DIM,)
-    assert np.all(np.abs(single) < 1)
-    assert agent.act(obs, np.random.default_rng(1)).shape == (4, ACT_DIM)
-
-
-# ---------------------------------------------------------------------------
-# State dict
-
-
-@pytest.mark.parametrize("policy,reg", [("dm", "ged"), ("sg", "entropy"), ("nn", "gmd")])
-def test_state_dict_round_trip_gives_identical_updates(policy, reg):
-    batch = make_batch(1, batch=6)
-    a = make_agent(0, policy=policy, reg=reg)
-    rng = np.random.default_rng(9)
-    for _ in range(3):
-        a.update(batch, rng)
-    b = make_agent(123, policy=policy, reg=reg)  # different init
-    b.load_state_dict({k: np.array(v) for k, v in a.state_dict().items()})
-    assert b.alpha == a.alpha
-    for _ in range(2):
-        ma = a.update(batch, np.random.default_rng(4))
-        mb = b.update(batch, np.random.default_rng(4))
-        assert ma == mb
-    sa, sb = a.state_dict(), b.state_dict()
-    assert sa.keys() == sb.keys()
-    for k in sa:
-        np.testing.assert_array_equal(sa[k], sb[k], err_msg=k)
-    # loaded arrays are copies: updating one agent leaves the other alone
-    a.update(batch, np.random.default_rng(0))
-    assert any(not np.array_equal(a.actor_params[k], b.actor_params[k]) for k in a.actor_params)
+# State dict (its round trip, for every algorithm and policy: tests/test_algorithms.py)
 
 
 def test_load_state_dict_weights_only_loads_the_actor():
@@ -685,21 +647,8 @@ def test_action_std_is_the_spread_of_the_policy_and_leaves_the_runs_stream_alone
 
 
 # ---------------------------------------------------------------------------
-# The algorithm registry and what the loop reads of an algorithm
-
-
-def test_every_algorithm_of_the_registry_builds_and_updates():
-    from aced_cli import agent
-
-    for name, cls in agent.ALGORITHMS.items():
-        assert agent.algorithm_class(name) is cls and cls.name == name
-    config = TrainConfig(hidden=(6, 5))
-    built = agent.make_agent(config, OBS_DIM, ACT_DIM, np.random.default_rng(0), dtype=np.float64)
-    assert type(built) is agent.algorithm_of(config) is Agent
-    twin = make_agent(0)  # Agent(...) directly: the same draws, the same arrays
-    for k, v in twin.state_dict().items():
-        np.testing.assert_array_equal(built.state_dict()[k], v, err_msg=k)
-    assert set(built.update(make_batch(1, batch=6), np.random.default_rng(0))) >= set(built.logged)
+# The algorithm registry and what the loop reads of an algorithm (the contracts of every entry:
+# tests/test_algorithms.py)
 
 
 def test_an_unknown_algorithm_is_one_sentence():

@@ -3,7 +3,7 @@
 The critic target against a hand computation (own forward of the target networks, the smoothing
 noise drawn from a copy of the run's Generator), the deterministic policy gradient against float64
 central finite differences of J = -mean_b Q_1(s, mu(s)), the delay against the update counter,
-exploration against its formula; then runs: a bit-identical resume, the CLI (train, eval, info,
+exploration against its formula; then runs: the actor loss a resume logs, the CLI (train, eval, info,
 load_policy, warnings and refusals) and the presets.
 """
 
@@ -307,38 +307,7 @@ def test_exploration_in_float32_draws_the_actors_noise():
 
 
 # ---------------------------------------------------------------------------
-# Exact resume
-
-
-@pytest.mark.parametrize("algo", ["td3", "ddpg"])
-def test_half_a_run_resumed_equals_the_full_run_bit_for_bit(algo, tmp_path):
-    """S = 1200 on Pendulum-v1 (200-step episodes): S/2 = 600 is an episode boundary. The first half
-    makes an odd number of TD3 updates, so a resume that lost the delay's phase moves the actor at
-    other updates."""
-    common = dict(
-        env="Pendulum-v1", algo=algo, learning_starts=299, eval_every=400, seed=7, quiet=True,
-        hidden=(16, 16), batch_size=32, eval_episodes=1,
-    )  # fmt: skip
-    full = aced_cli.train(steps=1200, out=tmp_path / "full", **common)
-    aced_cli.train(steps=600, out=tmp_path / "half", **common)
-    half = load_npz(tmp_path / "half" / "checkpoint.npz")[0]
-    if algo == "td3":
-        assert half["updates"][0] % 2 == 1 and half["updates"][0] == half["qf_opt/t"]
-    resumed = resume(tmp_path / "half", steps=1200, quiet=True)
-    assert resumed.steps == 1200 and resumed.episodes == full.episodes == 6
-
-    for name, kind in (("checkpoint.npz", "aced-checkpoint"), ("buffer.npz", "aced-buffer")):
-        a = load_npz(tmp_path / "full" / name, kind=kind)[0]
-        b = load_npz(tmp_path / "half" / name, kind=kind)[0]
-        assert a.keys() == b.keys()
-        for k in a:
-            assert a[k].dtype == b[k].dtype and np.array_equal(a[k], b[k]), (name, k)
-
-    def without_timing(run):
-        rows = list(csv.DictReader(open(tmp_path / run / "progress.csv")))
-        return [{k: v for k, v in r.items() if k not in ("time", "steps_per_s")} for r in rows]
-
-    assert without_timing("full") == without_timing("half") and len(without_timing("full")) == 3
+# Resume (half a run resumed is the full run bit for bit: tests/test_algorithms.py)
 
 
 def test_a_resume_logs_the_last_actor_loss_of_before_the_checkpoint(tmp_path):

@@ -1,6 +1,6 @@
-"""Robust runs: exact resume, refusing bad checkpoints, interrupts, the divergence guard, memory."""
+"""Robust runs: resuming (the bit-identical resume of every algorithm is in tests/test_algorithms.py), refusing
+bad checkpoints, interrupts, the divergence guard, memory."""
 
-import csv
 import json
 import os
 import shlex
@@ -24,56 +24,8 @@ from aced_cli.training.resume import resume
 TINY = dict(hidden=(16, 16), batch_size=32, eval_episodes=1)
 
 
-def arrays_of(run_dir):
-    return load_npz(run_dir / "checkpoint.npz")[0]
-
-
-def assert_bit_identical(a, b):
-    assert a.keys() == b.keys()
-    for k in a:
-        assert a[k].dtype == b[k].dtype and np.array_equal(a[k], b[k]), k
-
-
 # ---------------------------------------------------------------------------
-# Exact resume
-
-
-@pytest.mark.parametrize(
-    "policy,settings",
-    [("dm", {}), ("sg", {}), ("dm", {"init": "fanin", "bonus": "centred"})],
-    ids=["dm", "sg", "dm-fanin-centred"],
-)
-def test_half_run_resumed_equals_full_run_bit_for_bit(policy, settings, tmp_path):
-    """S = 1200 on Pendulum-v1 (200-step episodes): S/2 = 600 is an episode boundary."""
-    common = dict(
-        env="Pendulum-v1", learning_starts=300, eval_every=400, seed=7, quiet=True, policy=policy, **settings, **TINY
-    )
-    full = aced_cli.train(steps=1200, out=tmp_path / "full", **common)
-    half = aced_cli.train(steps=600, out=tmp_path / "half", **common)
-    assert half.steps == 600 and (tmp_path / "half" / "buffer.npz").exists()
-    written = json.loads((tmp_path / "half" / "config.json").read_text())
-    written["versions"]["numpy"] = "as it started"  # a resume keeps the versions a run started with
-    (tmp_path / "half" / "config.json").write_text(json.dumps(written))
-    resumed = resume(tmp_path / "half", steps=1200, quiet=True)
-    assert resumed.steps == 1200 and resumed.episodes == full.episodes == 6
-    # config.json now says what the run is: 1200 steps, as the full run's does
-    after = json.loads((tmp_path / "half" / "config.json").read_text())
-    assert after["config"] == json.loads((tmp_path / "full" / "config.json").read_text())["config"]
-    assert after["versions"]["numpy"] == "as it started"
-    assert_bit_identical(arrays_of(tmp_path / "full"), arrays_of(tmp_path / "half"))
-    # the replay buffers and the evaluations agree too
-    assert_bit_identical(
-        load_npz(tmp_path / "full" / "buffer.npz", kind="aced-buffer")[0],
-        load_npz(tmp_path / "half" / "buffer.npz", kind="aced-buffer")[0],
-    )
-
-    def without_timing(run):
-        rows = list(csv.DictReader(open(tmp_path / run / "progress.csv")))
-        return [{k: v for k, v in r.items() if k not in ("time", "steps_per_s")} for r in rows]
-
-    assert without_timing("full") == without_timing("half")
-    meta = load_npz(tmp_path / "half" / "checkpoint.npz")[1]
-    assert meta["step"] == 1200 and meta["trainer"]["episodes"] == 6
+# Resume: what a resume does besides continuing the run bit for bit
 
 
 def test_resume_mid_episode_starts_a_fresh_episode(tmp_path):
