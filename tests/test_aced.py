@@ -1,4 +1,4 @@
-"""Tests of aced_cli.agent.aced: the ACED / SAC update (paper Algorithm 1).
+"""ACED's and SAC's update (aced_cli.agent.aced, paper Algorithm 1) and the critics it shares with TD3 and DDPG.
 
 Gradients of the critic loss and of the actor objective are checked end to end
 against float64 central finite differences of the returned losses; the losses and

@@ -1,4 +1,4 @@
-"""Tests of aced_cli.agent.actors: the four reparameterized, tanh-squashed policies (docs/maths.md §3).
+"""The policies of aced_cli.agent.actors (dm, sg, nf, nn, gm): reparameterized and tanh-squashed (docs/maths.md §3).
 
 Every ``backward`` is checked against float64 central finite differences of a
 scalar built from the sampled actions with the *same* seed at every evaluation

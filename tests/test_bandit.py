@@ -1,6 +1,6 @@
-"""Tests of the bandit (the package aced_cli.bandit gives the names of its modules rewards, regularizer,
-exact, learned, config, compare and plots): the rewards, the exact
-regularized optimum, the learned policy, the text and PNG plots and the ``aced bandit`` command.
+"""The bandit (aced_cli.bandit, ``aced bandit``): the rewards, the exact regularized optimum, the learned
+policy, the text and PNG plots and the command (modules rewards, regularizer, exact, learned, config,
+compare and plots).
 
 References are independent of the code under test: phi, the uniform terms and the pair
 constants written out here from docs/maths.md §1; the simplex projection by bisection; the

@@ -1,5 +1,8 @@
-"""Robust runs: resuming (the bit-identical resume of every algorithm is in tests/test_algorithms.py), refusing
-bad checkpoints, interrupts, the divergence guard, memory."""
+"""Checkpoints and interrupts: what a resume does beside continuing the run, bad checkpoints refused, signals,
+a second process, the divergence guard, memory and paths, and runs of older versions resumed.
+
+That half a run resumed is the full run bit for bit, for every algorithm, is in tests/test_algorithms.py.
+"""
 
 import json
 import os

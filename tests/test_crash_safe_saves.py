@@ -1,5 +1,6 @@
-"""Nothing lost: a kill at any point of a save leaves a resumable run, progress.csv and config.json
-are written atomically, a resume never drops rows silently, and a sweep never rewrites a finished run."""
+"""Saves that survive a crash: a kill at any point of a save leaves a resumable run, progress.csv and
+config.json are written atomically, a resume never drops rows silently, and a sweep never rewrites a
+finished run."""
 
 import csv
 import json

@@ -1,4 +1,4 @@
-"""The optional fused kernels (kernels.py) against the NumPy code they replace, bit for bit."""
+"""The optional numba kernels (aced_cli/kernels.py) against the NumPy code they replace, bit for bit."""
 
 import os
 import subprocess
