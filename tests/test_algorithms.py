@@ -44,7 +44,8 @@ def registry_cases() -> list[tuple[str, dict]]:
 CASES = registry_cases()
 IDS = [case_id for case_id, _ in CASES]
 SETTINGS = [settings for _, settings in CASES]
-# the settings of how a run starts and what its critics' target adds, which a resume must restore as well
+# and ACED's fanin init with the centred bonus: settings a checkpoint of an older version lacks and reads as
+# their first values (training.config.BEFORE_IT_EXISTED), which a resume must take from the run instead
 RESUME_CASES = [*CASES, ("aced-dm-fanin-centred", dict(algo="aced", policy="dm", init="fanin", bonus="centred"))]
 
 TINY = dict(hidden=(16, 16), batch_size=32)
@@ -189,7 +190,8 @@ def test_the_state_dict_loaded_into_another_build_gives_the_same_arrays_and_the_
 # Bit-identical resume
 
 
-N = 200  # steps of the half run: one 200-step Pendulum-v1 episode, so that it stops on an episode boundary
+EPISODE = 200  # Pendulum-v1's time limit
+N = EPISODE  # steps of the half run, which then stops on an episode boundary
 RUN = dict(env="Pendulum-v1", learning_starts=99, eval_every=100, eval_episodes=1, seed=7, quiet=True, **TINY)
 
 
@@ -213,7 +215,7 @@ def test_half_a_run_resumed_equals_the_full_run_bit_for_bit(settings, tmp_path):
     (tmp_path / "half" / "config.json").write_text(json.dumps(written))
 
     resumed = aced_cli.resume(tmp_path / "half", steps=2 * N, quiet=True)
-    assert resumed.steps == 2 * N and resumed.episodes == full.episodes == 2 * N // 200
+    assert resumed.steps == 2 * N and resumed.episodes == full.episodes == 2 * N // EPISODE
     # config.json now says what the run is, 2N steps, as the full run's does
     after = json.loads((tmp_path / "half" / "config.json").read_text())
     assert after["config"] == json.loads((tmp_path / "full" / "config.json").read_text())["config"]
@@ -244,8 +246,10 @@ def test_a_short_runs_checkpoint_is_evaluated_by_aced_eval_and_loaded_by_load_po
     assert math.isfinite(evaluated["mean_return"]) and evaluated["mean_return"] == evaluated["returns"][0]
     assert json.loads(run(capsys, "eval", checkpoint, "--episodes", "1", "--json")[1]) == evaluated  # deterministic
 
-    space = gym.make("Pendulum-v1").action_space
-    obs = observations()
+    env = gym.make("Pendulum-v1")
+    space = env.action_space
+    env.close()
+    obs = observations()  # OBS_DIM = 3 is Pendulum-v1's
     policy = aced_cli.load_policy(checkpoint)
     assert policy.env_id == "Pendulum-v1"
     actions = policy(obs)
