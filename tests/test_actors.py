@@ -1,4 +1,4 @@
-"""Tests of aced_cli.agent.actors: the four reparameterized, tanh-squashed policies (docs/maths.md §3).
+"""The policies of aced_cli.agent.actors (dm, sg, nf, nn, gm): reparameterized and tanh-squashed (docs/maths.md §3).
 
 Every ``backward`` is checked against float64 central finite differences of a
 scalar built from the sampled actions with the *same* seed at every evaluation
@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import assert_grads_close, fd_param_grads
+from helpers import assert_grads_close, fd_param_grads
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
