@@ -117,3 +117,11 @@ def assert_one_sentence(code, err, *phrases):
     assert err.startswith("aced: error: ") and err.count("\n") == 1, err
     for phrase in phrases:
         assert phrase in err
+
+
+def assert_bit_identical(a: dict, b: dict, what: str = "") -> None:
+    """Two dicts of arrays (a state_dict, a checkpoint's arrays) equal bit for bit: names, dtypes, shapes, values."""
+    assert a.keys() == b.keys(), what
+    for k in a:
+        assert a[k].dtype == b[k].dtype and a[k].shape == b[k].shape, (what, k)
+        assert np.array_equal(a[k], b[k]), (what, k)

@@ -17,7 +17,7 @@ import math
 import gymnasium as gym
 import numpy as np
 import pytest
-from helpers import run
+from helpers import assert_bit_identical, run
 
 import aced_cli
 from aced_cli.agent import ALGORITHMS, algorithm_class, algorithm_of, make_agent
@@ -79,13 +79,6 @@ def make_batch(seed: int = 1, size: int = 32) -> Batch:
 
 def observations(seed: int = 5, rows: int = 6) -> np.ndarray:
     return (3.0 * np.random.default_rng(seed).normal(size=(rows, OBS_DIM))).astype(np.float32)
-
-
-def assert_bit_identical(a: dict, b: dict, what: str = "") -> None:
-    assert a.keys() == b.keys(), what
-    for k in a:
-        assert a[k].dtype == b[k].dtype and a[k].shape == b[k].shape, (what, k)
-        assert np.array_equal(a[k], b[k]), (what, k)
 
 
 def moved(before: dict, after: dict) -> set[str]:

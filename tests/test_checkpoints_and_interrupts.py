@@ -17,6 +17,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium import spaces
+from helpers import assert_bit_identical
 
 import aced_cli
 from aced_cli.cli import main
@@ -73,7 +74,7 @@ def test_a_trainers_state_loaded_into_a_fresh_trainer_continues_as_the_trainer_w
     # the next 200 steps: the env's reset at 401, the updates, the evaluation at 600 (the eval env's RNG)
     a.run()
     b.run()
-    assert_bit_identical(arrays_of(tmp_path / "a"), arrays_of(tmp_path / "b"))
+    assert_bit_identical(load_npz(tmp_path / "a" / "checkpoint.npz")[0], load_npz(tmp_path / "b" / "checkpoint.npz")[0])
     assert_bit_identical(a.buffer.state_dict(), b.buffer.state_dict())
     state_a, state_b = a.state_dict(), b.state_dict()
     assert state_a["step"] == 600
