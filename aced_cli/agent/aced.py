@@ -13,11 +13,14 @@ import math
 import numpy as np
 
 from .. import ged, nn
-from .actors import DENSITY_POLICIES, POLICIES, make_actor
 from .base import Algorithm, SettingsError
 from .buffer import Batch
 from .critics import Critics
 from .regularizers import REGULARIZERS, TARGETS_OF, Estimate, make_regularizer, regularizer_class
+
+# agent/actors.py is imported where it is used, not here: the command imports agent/ at its start
+# (training/config.py declares its settings with agent/settings.py), ``aced --help`` included, without
+# loading the policies
 
 MAX_TARGET_STD = 10.0  # of the target law tanh(std Z): ged.target_value's quadrature overflows from about 25
 # what the critics' target adds for s': alpha F(s') (plain, the paper's eq. 8) or alpha (F(s') - T) (centred)
@@ -49,6 +52,8 @@ class ACED(Algorithm):
     )
 
     def __init__(self, config, obs_dim: int, act_dim: int, rng: np.random.Generator, dtype=np.float32):
+        from .actors import make_actor
+
         self.check_settings(config)  # one sentence (a SettingsError, a ValueError) for settings that cannot work
         self.config = config
         self.obs_dim, self.act_dim, self.dtype = int(obs_dim), int(act_dim), dtype
@@ -71,6 +76,8 @@ class ACED(Algorithm):
     def check_values(cls, config) -> None:
         """Refuse a policy, regularizer, kernel or target name it does not know, and a count, a
         target or a weight out of range, one sentence each."""
+        from .actors import POLICIES
+
         if config.policy not in POLICIES:
             raise SettingsError(f"unknown policy '{config.policy}': choose one of {', '.join(POLICIES)}")
         regularizer_class(config.reg)
@@ -111,6 +118,8 @@ class ACED(Algorithm):
     def check_settings(cls, config) -> None:
         """Refuse the settings of the policy, the samples, the regularizer and its weight that cannot
         make an update together, one sentence each."""
+        from .actors import DENSITY_POLICIES
+
         cls.check_values(config)
         reg = regularizer_class(config.reg)
         if reg.needs_density and config.policy not in DENSITY_POLICIES:

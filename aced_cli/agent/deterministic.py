@@ -17,10 +17,13 @@ from typing import ClassVar
 import numpy as np
 
 from .. import nn
-from .actors import DeterministicActor, standard_normal
 from .base import MAX_COUNT, Algorithm, SettingsError
 from .buffer import Batch
 from .critics import Critics
+
+# agent/actors.py is imported where it is used, not here: the command imports agent/ at its start
+# (training/config.py declares its settings with agent/settings.py), ``aced --help`` included, without
+# loading the policies
 
 # of a noise's std or clip, in units of half the action range: 500 times the width of the box [-1, 1], where
 # a std of 1,000 leaves fewer than 0.1% of the noisy actions off a clip (from about 1e38 float32 overflows)
@@ -48,6 +51,8 @@ class DeterministicActorCritic(Algorithm):
     logged = ("q_loss", "actor_loss")
 
     def __init__(self, config, obs_dim: int, act_dim: int, rng: np.random.Generator, dtype=np.float32):
+        from .actors import DeterministicActor
+
         self.check_settings(config)
         self.config = config
         self.obs_dim, self.act_dim, self.dtype = int(obs_dim), int(act_dim), dtype
@@ -183,6 +188,8 @@ class TD3(DeterministicActorCritic):
     def next_actions(self, next_obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Target policy smoothing: clip(mu_target(s') + clip(target_policy_noise * eps, -c, c), -1, 1)
         with c = target_noise_clip, eps ~ N(0, I) drawn from rng."""
+        from .actors import standard_normal
+
         mu = self.actor.mode(self.actor_target, next_obs)
         noise = self.config.target_policy_noise * standard_normal(rng, mu.shape, self.dtype)
         clip = self.config.target_noise_clip

@@ -1,7 +1,7 @@
 """Every setting of a training run in one frozen dataclass; the defaults are the paper's (docs/reproduction.md).
 
-Each field is the one declaration of its setting: default, help, ``aced train`` flag and the reader of
-its text. ``aced train``'s options and a sweep's inline variants are built from the fields.
+Each field is the one declaration of its setting (``agent.settings.setting``): default, help, ``aced train``
+flag and the reader of its text. ``aced train``'s options and a sweep's inline variants are built from the fields.
 """
 
 from __future__ import annotations
@@ -10,8 +10,9 @@ import dataclasses
 import json
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
+from ..agent.settings import read_alpha, read_name, read_widths, setting
 from ..errors import AcedError
 
 
@@ -19,146 +20,91 @@ class ConfigError(AcedError, ValueError):
     """Settings that cannot make a run, with one sentence saying why."""
 
 
-# ---------------------------------------------------------------------------
-# Readers of a setting's command-line text: each returns the value or raises ValueError with what
-# follows the flag in the one sentence a user reads ("--steps" + " takes an integer, got 'abc'").
-
-
-def _integer(text: str) -> int:
-    try:
-        return int(text)
-    except ValueError:
-        raise ValueError(f"takes an integer, got '{text}'") from None
-
-
-def _real(text: str) -> float:
-    try:
-        return float(text)
-    except ValueError:
-        raise ValueError(f"takes a number, got '{text}'") from None
-
-
-def _text(text: str) -> str:
-    return text
-
-
-def _name(text: str) -> str:
-    """A word from a list (``--target-of Spread`` is ``spread``)."""
-    return text.strip().lower()
-
-
-def _alpha(text: str) -> str:
-    """'auto' or a number, kept as written (lower-cased): a run folder's config.json shows it so."""
-    value = _name(text)
-    if value != "auto":
-        try:
-            float(value)
-        except ValueError:
-            raise ValueError(f"must be 'auto' or a number >= 0, got '{text}'") from None
-    return value
-
-
-def _widths(text: str) -> tuple[int, ...]:
-    try:
-        widths = tuple(int(w) for w in text.split(",") if w.strip())
-    except ValueError:
-        raise ValueError(f"takes comma-separated layer widths such as 256,256, got '{text}'") from None
-    if not widths or any(w < 1 for w in widths):
-        raise ValueError(f"takes positive layer widths such as 256,256, got '{text}'")
-    return widths
-
-
-_READERS = {int: _integer, float: _real, str: _text}  # by the type of the default; a switch (bool) has none
-
-
-def _f(default, help: str, *, flag: str | None = None, read=None):
-    """A setting: its default, its one-line help, its ``aced train`` flag (``--name`` with dashes unless
-    given) and the reader of its text (by the default's type unless given; a switch such as --joint takes none)."""
-    read = read or _READERS.get(type(default))
-    return field(default=default, metadata={"help": help, "flag": flag, "read": read})
-
-
 @dataclass(frozen=True)
 class TrainConfig:
-    env: str = _f("Hopper-v4", "Gymnasium environment id (module:EnvId for your own registered envs)")
-    algo: str = _f(
+    env: str = setting("Hopper-v4", "Gymnasium environment id (module:EnvId for your own registered envs)")
+    algo: str = setting(
         "aced",
         "algorithm: aced (ACED; SAC with --reg entropy --policy sg --n 1), td3 or ddpg (Fujimoto et al.'s "
         "TD3 and re-tuned DDPG)",
-        read=_name,
+        read=read_name,
     )
-    policy: str = _f(
+    policy: str = setting(
         "dm",
         "policy architecture: dm (Dirac mixture), sg (squashed Gaussian), nf (normalizing flow), "
         "nn (noisy net), gm (generator)",
     )
-    reg: str = _f(
+    reg: str = setting(
         "ged",
         "regularizer: ged, internal (pair term only), gmd (Gini mean difference), entropy (SAC; needs sg or nf), none",
     )
-    phi: str = _f("power-0.25", "GED kernel phi: power-K (0<K<1), log, log1p-K, frac-K, exp-K (K>0)")
-    joint: bool = _f(
+    phi: str = setting("power-0.25", "GED kernel phi: power-K (0<K<1), log, log1p-K, frac-K, exp-K (K>0)")
+    joint: bool = setting(
         False,
         "the joint form -d_phi^2 of the regularizer (Table 2, row 1) instead of the "
         "per-dimension one (row 2, the paper's choice)",
     )
-    joint_samples: int = _f(16, "with --joint: uniform draws per state of its Monte Carlo uniform term")
-    atoms: int = _f(32, "atoms per action dimension of the dm policy")
-    noise_dim: int = _f(0, "noise dimension of the gm policy (0: the action dimension)")
-    n_samples: int = _f(
+    joint_samples: int = setting(16, "with --joint: uniform draws per state of its Monte Carlo uniform term")
+    atoms: int = setting(32, "atoms per action dimension of the dm policy")
+    noise_dim: int = setting(0, "noise dimension of the gm policy (0: the action dimension)")
+    n_samples: int = setting(
         2,
         "actions sampled per state for the regularizer and the Q averages (N >= 2)",
         flag="--n",  # the sample count N of the paper
     )
-    n_q: int = _f(
+    n_q: int = setting(
         0,
         "of the N samples, how many the critics score in the actor objective and the target "
         "(0: all N, the paper's choice); fewer is also unbiased and cheaper, the regularizer always uses all N",
     )
-    alpha: str = _f("auto", "regularization weight: 'auto' (tuned towards the target) or a number >= 0", read=_alpha)
-    target_std: float = _f(0.09, "automatic alpha: target F is that of tanh(std * Z), Z ~ N(0, I)")
-    target_of: str = _f(
+    alpha: str = setting(
+        "auto", "regularization weight: 'auto' (tuned towards the target) or a number >= 0", read=read_alpha
+    )
+    target_std: float = setting(0.09, "automatic alpha: target F is that of tanh(std * Z), Z ~ N(0, I)")
+    target_of: str = setting(
         "regularizer",
         "automatic alpha holds at the target law's value: the regularizer F (the paper's), or its "
         "pair term alone (spread: how far apart the samples are, wherever they sit)",
-        read=_name,
+        read=read_name,
     )
-    init: str = _f(
+    init: str = setting(
         "torch",
         "aced: initialisation of the actor and critics: torch (PyTorch's nn.Linear default, uniform in "
         "+-1/sqrt(fan_in)) or fanin (the authors' code: He-uniform weights, gain sqrt(2) before a ReLU)",
-        read=_name,
+        read=read_name,
     )
-    bonus: str = _f(
+    bonus: str = setting(
         "plain",
         "aced: what the critics' target adds for s': plain, alpha F(s') (the paper's eq. 8), or centred, "
         "alpha (F(s') - T) with T the automatic alpha's target (about 0 a step once alpha is tuned)",
-        read=_name,
+        read=read_name,
     )
-    exploration_noise: float = _f(
+    exploration_noise: float = setting(
         0.1, "td3, ddpg: std of the Gaussian exploration noise on the actions, in units of half the action range"
     )
-    target_policy_noise: float = _f(
+    target_policy_noise: float = setting(
         0.2, "td3: std of the target policy smoothing noise, in units of half the action range"
     )
-    target_noise_clip: float = _f(0.5, "td3: the smoothing noise is clipped to +-this, in the same units")
-    policy_delay: int = _f(2, "td3: the actor and the target networks move every this many critic updates")
-    steps: int = _f(200_000, "total environment steps")
-    seed: int = _f(0, "seed of the one random generator the run threads through everything")
-    learning_starts: int = _f(10_000, "uniform random actions (and no updates) before this step")
-    batch_size: int = _f(256, "minibatch size of each update")
-    hidden: tuple[int, ...] = _f((256, 256), "hidden layer widths of the actor and of each critic", read=_widths)
-    lr: float = _f(3e-4, "Adam learning rate of the actor, the critics and log alpha")
-    buffer_size: int = _f(1_000_000, "replay buffer capacity (transitions)")
-    gamma: float = _f(0.99, "discount factor")
-    tau: float = _f(0.005, "Polyak averaging rate of the target networks")
-    eval_every: int = _f(5_000, "evaluate every this many steps (0: never)")
-    eval_episodes: int = _f(10, "episodes per evaluation (deterministic policy)")
-    checkpoint_every: int = _f(
+    target_noise_clip: float = setting(0.5, "td3: the smoothing noise is clipped to +-this, in the same units")
+    policy_delay: int = setting(2, "td3: the actor and the target networks move every this many critic updates")
+    steps: int = setting(200_000, "total environment steps")
+    seed: int = setting(0, "seed of the one random generator the run threads through everything")
+    learning_starts: int = setting(10_000, "uniform random actions (and no updates) before this step")
+    batch_size: int = setting(256, "minibatch size of each update")
+    hidden: tuple[int, ...] = setting(
+        (256, 256), "hidden layer widths of the actor and of each critic", read=read_widths
+    )
+    lr: float = setting(3e-4, "Adam learning rate of the actor, the critics and log alpha")
+    buffer_size: int = setting(1_000_000, "replay buffer capacity (transitions)")
+    gamma: float = setting(0.99, "discount factor")
+    tau: float = setting(0.005, "Polyak averaging rate of the target networks")
+    eval_every: int = setting(5_000, "evaluate every this many steps (0: never)")
+    eval_episodes: int = setting(10, "episodes per evaluation (deterministic policy)")
+    checkpoint_every: int = setting(
         50_000, "also save checkpoint.npz and buffer.npz every this many steps (0: only at evaluations and the end)"
     )
-    threads: int = _f(0, "BLAS threads (0: leave the library's default)")
-    tensorboard: bool = _f(
+    threads: int = setting(0, "BLAS threads (0: leave the library's default)")
+    tensorboard: bool = setting(
         False,
         "also write TensorBoard event files into the run folder's tb/: each evaluation, and the losses, alpha, F, "
         "the action std, the gradient ratios and steps/s every 250 updates (needs tensorboardX: the tensorboard extra)",

@@ -20,7 +20,6 @@ import re
 import sys
 
 from ..errors import AcedError
-from .config import check_threads
 
 _SETTERS = (
     "scipy_openblas_set_num_threads64_",
@@ -272,6 +271,10 @@ def process_settings(threads: int = 0):
     outside a training loop), so a caller such as a test session gets its own mode back.
     The thread count is checked here, where every command's count reaches the BLAS library.
     """
+    # here, not above: this module loads before NumPy (aced_cli/__init__.py), config.py after it (it
+    # imports agent/, which loads NumPy)
+    from .config import check_threads
+
     check_threads(threads)
     if threads:
         set_blas_threads(threads)
