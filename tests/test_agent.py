@@ -325,7 +325,7 @@ def test_the_centred_bonus_leaves_the_actors_gradient_and_alphas_step_as_they_we
 
 @pytest.mark.parametrize("settings", [dict(alpha="0.2"), dict(target_of="spread")])
 def test_the_centred_bonus_is_refused_without_the_target_it_subtracts(settings):
-    with pytest.raises(SettingsError, match="--bonus centred .* needs --alpha auto and --target-of regularizer"):
+    with pytest.raises(SettingsError, match="^bonus centred .* needs alpha auto and target_of regularizer$"):
         make_agent(0, bonus="centred", **settings)
 
 

@@ -460,7 +460,7 @@ def test_a_combination_that_only_another_algorithm_forbids_is_not_refused():
     config = dataclasses.replace(PRESETS["td3"].config(), n_samples=1)
     agents.check_settings(config)
     assert "n_samples" in inert_settings(config)
-    with pytest.raises(agents.SettingsError, match="--n must be at least 2"):
+    with pytest.raises(agents.SettingsError, match="^n_samples must be at least 2"):
         agents.check_settings(dataclasses.replace(config, algo="aced"))
 
 

@@ -15,7 +15,7 @@ from conftest import assert_grads_close, fd_param_grads
 from aced_cli import agent, ged
 from aced_cli.agent import actors, regularizers
 from aced_cli.agent.regularizers import REGULARIZERS, make_regularizer
-from aced_cli.training.config import ConfigError, TrainConfig, validate
+from aced_cli.training.config import ConfigError, TrainConfig, flag_of, validate
 
 OBS_DIM, ACT_DIM = 3, 2
 
@@ -82,13 +82,15 @@ def test_what_each_regularizer_declares():
     ],
 )  # fmt: skip
 def test_the_agents_settings_check_is_one_sentence_that_validate_passes_on(settings, sentence):
+    """agent/ names the settings as the library does (``n_samples``), validate by their flags (``--n``)."""
     config = TrainConfig(**settings)
     with pytest.raises(agent.SettingsError) as info:
         agent.check_settings(config)
-    assert str(info.value).startswith(sentence)
+    assert info.value.render(flag_of).startswith(sentence)
+    assert "--" not in str(info.value) and str(info.value) == info.value.render()
     with pytest.raises(ConfigError) as passed_on:
         validate(config)
-    assert str(passed_on.value) == str(info.value)
+    assert str(passed_on.value) == info.value.render(flag_of)
 
 
 def test_settings_the_regularizer_does_not_read_pass_the_check():

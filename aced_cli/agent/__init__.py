@@ -21,7 +21,7 @@ ALGORITHMS: dict[str, type[Algorithm]] = {cls.name: cls for cls in (ACED, TD3, D
 def algorithm_class(name: str) -> type[Algorithm]:
     """The algorithm named ``name``."""
     if name not in ALGORITHMS:
-        raise SettingsError(f"unknown algorithm '{name}': choose one of {', '.join(ALGORITHMS)}")
+        raise SettingsError("unknown algorithm '{got}': choose one of {known}", got=name, known=", ".join(ALGORITHMS))
     return ALGORITHMS[name]
 
 
@@ -32,9 +32,9 @@ def algorithm_of(config) -> type[Algorithm]:
 
 def check_settings(config) -> None:
     """Refuse the settings of a TrainConfig that its algorithm cannot be built from, and a wrong value
-    of a setting only other algorithms read (``--policy-delay 0`` with ACED: it would change nothing,
+    of a setting only other algorithms read (``policy_delay=0`` with ACED: it would change nothing,
     but it is still wrong): a SettingsError with one sentence (``training.config.validate`` passes it
-    on as a ConfigError)."""
+    on as a ConfigError naming the flags)."""
     mine = algorithm_of(config)
     mine.check_settings(config)
     for other in ALGORITHMS.values():

@@ -17,6 +17,7 @@ from .base import Algorithm, SettingsError
 from .buffer import Batch
 from .critics import Critics
 from .regularizers import REGULARIZERS, TARGETS_OF, Estimate, make_regularizer, regularizer_class
+from .settings import Sentence
 
 # agent/actors.py is imported where it is used, not here: the command imports agent/ at its start
 # (training/config.py declares its settings with agent/settings.py), ``aced --help`` included, without
@@ -78,41 +79,50 @@ class ACED(Algorithm):
         target or a weight out of range, one sentence each."""
         from .actors import POLICIES
 
-        if config.policy not in POLICIES:
-            raise SettingsError(f"unknown policy '{config.policy}': choose one of {', '.join(POLICIES)}")
-        regularizer_class(config.reg)
-        if config.atoms < 1:
-            raise SettingsError(f"--atoms must be at least 1, got {config.atoms}")
-        if config.noise_dim < 0:
-            raise SettingsError(f"--noise-dim must be >= 0 (0: the action dimension), got {config.noise_dim}")
-        if config.joint_samples < 1:
-            raise SettingsError(f"--joint-samples must be at least 1, got {config.joint_samples}")
-        try:
-            ged.get_phi(config.phi)
-        except ValueError as exc:
-            raise SettingsError(str(exc)) from None
-        if config.n_samples < 1:
-            raise SettingsError(f"--n must be at least 1, got {config.n_samples}")
-        if config.n_q < 0:
-            raise SettingsError(f"--n-q must be between 1 and --n, or 0 for all N; got {config.n_q}")
-        if config.target_of not in TARGETS_OF:
-            raise SettingsError(f"--target-of must be one of {', '.join(TARGETS_OF)}, got '{config.target_of}'")
-        if not 0 < config.target_std <= MAX_TARGET_STD:
+        s = config
+        if s.policy not in POLICIES:
             raise SettingsError(
-                f"--target-std must be in (0, {MAX_TARGET_STD:g}] (tanh({MAX_TARGET_STD:g} Z) sits at the bounds "
-                f"already, and the target's quadrature overflows beyond), got {config.target_std}"
+                "unknown policy '{got}': choose one of {known}", got=s.policy, known=", ".join(POLICIES)
             )
-        if config.init not in nn.INIT_SCHEMES:
-            raise SettingsError(f"--init must be one of {', '.join(nn.INIT_SCHEMES)}, got '{config.init}'")
-        if config.bonus not in BONUSES:
-            raise SettingsError(f"--bonus must be one of {', '.join(BONUSES)}, got '{config.bonus}'")
-        if config.alpha != "auto":
+        regularizer_class(s.reg)
+        if s.atoms < 1:
+            raise SettingsError("{atoms} must be at least 1, got {got}", got=s.atoms)
+        if s.noise_dim < 0:
+            raise SettingsError("{noise_dim} must be >= 0 (0: the action dimension), got {got}", got=s.noise_dim)
+        if s.joint_samples < 1:
+            raise SettingsError("{joint_samples} must be at least 1, got {got}", got=s.joint_samples)
+        try:
+            ged.get_phi(s.phi)
+        except ValueError as exc:
+            raise SettingsError("{why}", why=str(exc)) from None  # ged's sentence names the kernel phi
+        if s.n_samples < 1:
+            raise SettingsError("{n_samples} must be at least 1, got {got}", got=s.n_samples)
+        if s.n_q < 0:
+            raise SettingsError("{n_q} must be between 1 and {n_samples}, or 0 for all N; got {got}", got=s.n_q)
+        if s.target_of not in TARGETS_OF:
+            raise SettingsError(
+                "{target_of} must be one of {known}, got '{got}'", known=", ".join(TARGETS_OF), got=s.target_of
+            )
+        if not 0 < s.target_std <= MAX_TARGET_STD:
+            raise SettingsError(
+                "{target_std} must be in (0, {most:g}] (tanh({most:g} Z) sits at the bounds already, and the "
+                "target's quadrature overflows beyond), got {got}",
+                most=MAX_TARGET_STD,
+                got=s.target_std,
+            )
+        if s.init not in nn.INIT_SCHEMES:
+            raise SettingsError(
+                "{init} must be one of {known}, got '{got}'", known=", ".join(nn.INIT_SCHEMES), got=s.init
+            )
+        if s.bonus not in BONUSES:
+            raise SettingsError("{bonus} must be one of {known}, got '{got}'", known=", ".join(BONUSES), got=s.bonus)
+        if s.alpha != "auto":
             try:
-                value = float(config.alpha)
+                value = float(s.alpha)
             except ValueError:
-                raise SettingsError(f"--alpha must be 'auto' or a number >= 0, got '{config.alpha}'") from None
+                raise SettingsError("{alpha} must be 'auto' or a number >= 0, got '{got}'", got=s.alpha) from None
             if not (value >= 0 and math.isfinite(value)):
-                raise SettingsError(f"--alpha must be 'auto' or a number >= 0, got {config.alpha}")
+                raise SettingsError("{alpha} must be 'auto' or a number >= 0, got {got}", got=s.alpha)
 
     @classmethod
     def check_settings(cls, config) -> None:
@@ -121,67 +131,86 @@ class ACED(Algorithm):
         from .actors import DENSITY_POLICIES
 
         cls.check_values(config)
-        reg = regularizer_class(config.reg)
-        if reg.needs_density and config.policy not in DENSITY_POLICIES:
+        s = config
+        reg = regularizer_class(s.reg)
+        if reg.needs_density and s.policy not in DENSITY_POLICIES:
             raise SettingsError(
-                f"the {reg.title} needs a density: use it with --policy {' or '.join(DENSITY_POLICIES)}"
+                "the {title} needs a density: use it with {policy} {known}",
+                title=reg.title,
+                known=" or ".join(DENSITY_POLICIES),
             )
-        if config.joint and not reg.has_joint_form:
+        if s.joint and not reg.has_joint_form:
             joint = [name for name, other in REGULARIZERS.items() if other.has_joint_form]
             raise SettingsError(
-                f"--joint is a form of the {', '.join(joint[:-1])} and {joint[-1]} regularizers, not of '{config.reg}'"
+                "{joint} is a form of the {forms} regularizers, not of '{got}'",
+                forms=f"{', '.join(joint[:-1])} and {joint[-1]}",
+                got=s.reg,
             )
-        if config.n_samples < 2 and reg.needs_pairs:
+        if s.n_samples < 2 and reg.needs_pairs:
             raise SettingsError(
-                f"--n must be at least 2 (the regularizer needs a pair of samples per state), got {config.n_samples}"
+                "{n_samples} must be at least 2 (the regularizer needs a pair of samples per state), got {got}",
+                got=s.n_samples,
             )
-        if config.n_q > config.n_samples:
+        if s.n_q > s.n_samples:
             raise SettingsError(
-                f"--n-q must be between 1 and --n ({config.n_samples}), or 0 for all N; got {config.n_q}"
+                "{n_q} must be between 1 and {n_samples} ({n}), or 0 for all N; got {got}", n=s.n_samples, got=s.n_q
             )
-        if config.target_of == "spread" and (not reg.has_pair_term or config.alpha != "auto"):
+        if s.target_of == "spread" and (not reg.has_pair_term or s.alpha != "auto"):
             raise SettingsError(
-                "--target-of spread tunes alpha on the pair term of the GED regularizer: it needs "
-                "--reg ged (or internal) and --alpha auto"
+                "{target_of} spread tunes alpha on the pair term of the GED regularizer: it needs "
+                "{reg} ged (or internal) and {alpha} auto"
             )
-        if config.bonus == "centred" and reg.weighted and (config.alpha != "auto" or config.target_of != "regularizer"):
+        if s.bonus == "centred" and reg.weighted and (s.alpha != "auto" or s.target_of != "regularizer"):
             raise SettingsError(
-                "--bonus centred subtracts from F the target T that the automatic alpha holds F at: it needs "
-                "--alpha auto and --target-of regularizer"
+                "{bonus} centred subtracts from F the target T that the automatic alpha holds F at: it needs "
+                "{alpha} auto and {target_of} regularizer"
             )
 
     @classmethod
-    def inert_settings(cls, config) -> dict[str, str]:
-        """``--atoms`` of a policy other than dm, ``--phi`` of a regularizer without a kernel, ...,
+    def inert_settings(cls, config) -> dict[str, Sentence]:
+        """``atoms`` of a policy other than dm, ``phi`` of a regularizer without a kernel, ...,
         each with the sentence that says why."""
+        s = config
         inert = {}
-        if config.policy != "dm":
-            inert["atoms"] = f"--atoms sets the atoms of the dm policy; it means nothing with --policy {config.policy}"
-        if config.policy != "gm":
-            inert["noise_dim"] = (
-                f"--noise-dim sets the noise of the gm policy; it means nothing with --policy {config.policy}"
+        if s.policy != "dm":
+            inert["atoms"] = Sentence(
+                "{atoms} sets the atoms of the dm policy; it means nothing with {policy} {got}", got=s.policy
             )
-        reg = REGULARIZERS.get(config.reg)
+        if s.policy != "gm":
+            inert["noise_dim"] = Sentence(
+                "{noise_dim} sets the noise of the gm policy; it means nothing with {policy} {got}", got=s.policy
+            )
+        reg = REGULARIZERS.get(s.reg)
         if reg is not None and not reg.has_kernel:
             kernels = " and ".join(name for name, other in REGULARIZERS.items() if other.has_kernel)
-            inert["phi"] = f"--phi is the kernel of --reg {kernels}; it means nothing with --reg {config.reg}"
-        if not (config.joint and config.reg == "ged"):
-            inert["joint_samples"] = "--joint-samples sets the uniform draws of --joint with --reg ged; it needs both"
-        if config.n_q == config.n_samples:
-            inert["n_q"] = f"--n-q {config.n_q} equals --n: the critics score all N samples, as without it"
+            inert["phi"] = Sentence(
+                "{phi} is the kernel of {reg} {kernels}; it means nothing with {reg} {got}", kernels=kernels, got=s.reg
+            )
+        if not (s.joint and s.reg == "ged"):
+            inert["joint_samples"] = Sentence(
+                "{joint_samples} sets the uniform draws of {joint} with {reg} ged; it needs both"
+            )
+        if s.n_q == s.n_samples:
+            inert["n_q"] = Sentence(
+                "{n_q} {got} equals {n_samples}: the critics score all N samples, as without it", got=s.n_q
+            )
         weighted = reg is None or reg.weighted
         if not weighted:
-            inert["alpha"] = f"--alpha weighs the regularizer; it means nothing with --reg {config.reg}"
-            inert["bonus"] = (
-                f"--bonus shapes the regularizer's term of the target; it means nothing with --reg {config.reg}"
+            inert["alpha"] = Sentence("{alpha} weighs the regularizer; it means nothing with {reg} {got}", got=s.reg)
+            inert["bonus"] = Sentence(
+                "{bonus} shapes the regularizer's term of the target; it means nothing with {reg} {got}", got=s.reg
             )
-        tuned = weighted and config.alpha == "auto"
-        if not tuned or config.reg == "entropy":
-            why = "--reg entropy tunes alpha towards -dim(A)" if tuned else "alpha is not tuned"
-            inert["target_std"] = f"--target-std sets the automatic alpha's target law; it means nothing here ({why})"
-        if not tuned or config.reg != "ged":
-            why = f"--reg {config.reg} has no pair term of its own" if tuned else "alpha is not tuned"
-            inert["target_of"] = f"--target-of says what the automatic alpha holds; it means nothing here ({why})"
+        tuned = weighted and s.alpha == "auto"
+        if not tuned or s.reg == "entropy":
+            why = "{reg} entropy tunes alpha towards -dim(A)" if tuned else "alpha is not tuned"
+            inert["target_std"] = Sentence(
+                "{target_std} sets the automatic alpha's target law; it means nothing here (" + why + ")"
+            )
+        if not tuned or s.reg != "ged":
+            why = "{reg} {got} has no pair term of its own" if tuned else "alpha is not tuned"
+            inert["target_of"] = Sentence(
+                "{target_of} says what the automatic alpha holds; it means nothing here (" + why + ")", got=s.reg
+            )
         return inert
 
     @property

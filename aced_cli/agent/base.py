@@ -8,6 +8,7 @@ knows nothing else of its inside: a new algorithm is one new class here, registe
 
 from __future__ import annotations
 
+import functools
 from abc import ABC, abstractmethod
 from typing import ClassVar
 
@@ -16,14 +17,28 @@ import numpy as np
 from .. import nn
 from ..errors import AcedError
 from .buffer import Batch
+from .settings import Sentence
 
 # the most steps a run takes and updates it counts: its counters (Adam's t, TD3's updates) are int64
 MAX_COUNT = 2**63 - 1
 
 
 class SettingsError(AcedError, ValueError):
-    """Settings an algorithm cannot be built from, with one sentence saying why (``training.config``
-    passes it on as a ConfigError with the same sentence)."""
+    """Settings an algorithm cannot be built from, with one sentence saying why: a ``settings.Sentence``,
+    ``SettingsError("{atoms} must be at least 1, got {got}", got=0)``. Its ``str`` names the settings as
+    the library does ("atoms must be at least 1, got 0"); ``training.config.validate`` passes it on as a
+    ConfigError naming their flags (``render(flag_of)``: "--atoms must be at least 1, got 0")."""
+
+    def __init__(self, template: str, **values):
+        self.sentence = Sentence(template, **values)
+        super().__init__(str(self.sentence))
+
+    def render(self, name_of=str) -> str:
+        """The sentence, each setting it names written as ``name_of(name)``."""
+        return self.sentence.render(name_of)
+
+    def __reduce__(self):  # a copy or a pickle is built from the template, as this one was
+        return functools.partial(type(self), self.sentence.template, **self.sentence.values), ()
 
 
 class Algorithm(ABC):
@@ -62,9 +77,10 @@ class Algorithm(ABC):
         cls.check_values(config)
 
     @classmethod
-    def inert_settings(cls, config) -> dict[str, str]:
-        """Of its own ``settings``, those that change nothing for this config (``--atoms`` of ACED with
-        an sg policy), each with the sentence that says why; none by default."""
+    def inert_settings(cls, config) -> dict[str, Sentence]:
+        """Of its own ``settings``, those that change nothing for this config (``atoms`` of ACED with
+        an sg policy), each with the sentence that says why (a ``Sentence``, which ``training.config``
+        renders with the flags); none by default."""
         return {}
 
     @abstractmethod

@@ -20,6 +20,7 @@ from .. import nn
 from .base import MAX_COUNT, Algorithm, SettingsError
 from .buffer import Batch
 from .critics import Critics
+from .settings import Sentence
 
 # agent/actors.py is imported where it is used, not here: the command imports agent/ at its start
 # (training/config.py declares its settings with agent/settings.py), ``aced --help`` included, without
@@ -30,13 +31,18 @@ from .critics import Critics
 MAX_NOISE = 1000.0
 
 
-def _check_noise(flag: str, value: float) -> None:
+def _check_noise(name: str, value: float) -> None:
+    """Refuse the noise setting ``name`` at ``value`` unless it is finite, >= 0 and at most MAX_NOISE."""
     if not (value >= 0 and math.isfinite(value)):
-        raise SettingsError(f"{flag} must be a finite number >= 0 (in units of half the action range), got {value}")
+        raise SettingsError(
+            "{" + name + "} must be a finite number >= 0 (in units of half the action range), got {got}", got=value
+        )
     if value > MAX_NOISE:
         raise SettingsError(
-            f"{flag} must be at most {MAX_NOISE:,g} (in units of half the action range: 500 times the width of "
-            f"the action box), got {value:g}"
+            "{" + name + "} must be at most {most:,g} (in units of half the action range: 500 times the width of "
+            "the action box), got {got:g}",
+            most=MAX_NOISE,
+            got=value,
         )
 
 
@@ -66,7 +72,7 @@ class DeterministicActorCritic(Algorithm):
 
     @classmethod
     def check_values(cls, config) -> None:
-        _check_noise("--exploration-noise", config.exploration_noise)
+        _check_noise("exploration_noise", config.exploration_noise)
 
     @abstractmethod
     def next_actions(self, next_obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -151,25 +157,27 @@ class TD3(DeterministicActorCritic):
     @classmethod
     def check_values(cls, config) -> None:
         super().check_values(config)
-        _check_noise("--target-policy-noise", config.target_policy_noise)
-        _check_noise("--target-noise-clip", config.target_noise_clip)
+        _check_noise("target_policy_noise", config.target_policy_noise)
+        _check_noise("target_noise_clip", config.target_noise_clip)
         if config.policy_delay < 1:
             raise SettingsError(
-                f"--policy-delay must be at least 1 (1: the actor moves at every update), got {config.policy_delay}"
+                "{policy_delay} must be at least 1 (1: the actor moves at every update), got {got}",
+                got=config.policy_delay,
             )
         if config.policy_delay > MAX_COUNT:  # the updates counter it divides is an int64
             raise SettingsError(
-                f"--policy-delay must be at most {MAX_COUNT:,} (the most updates a run counts), "
-                f"got {config.policy_delay:,}"
+                "{policy_delay} must be at most {most:,} (the most updates a run counts), got {got:,}",
+                most=MAX_COUNT,
+                got=config.policy_delay,
             )
 
     @classmethod
-    def inert_settings(cls, config) -> dict[str, str]:
-        """``--target-noise-clip`` without a smoothing noise to clip."""
+    def inert_settings(cls, config) -> dict[str, Sentence]:
+        """``target_noise_clip`` without a smoothing noise to clip."""
         inert = {}
         if config.target_policy_noise == 0:
-            inert["target_noise_clip"] = (
-                "--target-noise-clip clips the target policy noise; it means nothing with --target-policy-noise 0"
+            inert["target_noise_clip"] = Sentence(
+                "{target_noise_clip} clips the target policy noise; it means nothing with {target_policy_noise} 0"
             )
         return inert
 

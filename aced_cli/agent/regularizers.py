@@ -223,7 +223,9 @@ REGULARIZERS: dict[str, type[Regularizer]] = {
 def regularizer_class(name: str) -> type[Regularizer]:
     """The regularizer named ``name`` (a --reg)."""
     if name not in REGULARIZERS:
-        raise SettingsError(f"unknown regularizer '{name}': choose one of {', '.join(REGULARIZERS)}")
+        raise SettingsError(
+            "unknown regularizer '{got}': choose one of {known}", got=name, known=", ".join(REGULARIZERS)
+        )
     return REGULARIZERS[name]
 
 

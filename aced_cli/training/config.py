@@ -262,10 +262,10 @@ def validate(config: TrainConfig) -> None:
     from .. import agent
     from ..agent.base import MAX_COUNT
 
-    try:  # the policy, the samples, the regularizer and alpha: the agent layer's own settings
+    try:  # the algorithms' own settings, checked in agent/ and named here by their flags
         agent.check_settings(config)
     except agent.SettingsError as exc:
-        raise ConfigError(str(exc)) from None
+        raise ConfigError(exc.render(flag_of)) from None
     if config.seed < 0:
         raise ConfigError(f"--seed must be a non-negative integer, got {config.seed}")
     positive = {
@@ -338,7 +338,8 @@ def inert_settings(config: TrainConfig) -> dict[str, str]:
             f"{flag_of(name)} is a setting of --algo {' and '.join(owners)}; it means nothing with --algo {config.algo}"
         )
     if config.algo in agent.ALGORITHMS:
-        inert.update(agent.ALGORITHMS[config.algo].inert_settings(config))
+        why = agent.ALGORITHMS[config.algo].inert_settings(config)
+        inert.update({name: sentence.render(flag_of) for name, sentence in why.items()})
     if config.eval_every == 0:
         inert["eval_episodes"] = "--eval-episodes means nothing with --eval-every 0 (no evaluations)"
     return inert
