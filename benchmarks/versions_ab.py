@@ -49,7 +49,12 @@ def make(package, settings: dict):
     if samples is not None:  # the sample count was "n" before it was "n_samples"
         settings["n_samples" if "n_samples" in fields else "n"] = samples
     rng = np.random.default_rng(0)
-    agent = agent_mod.Agent(config_mod.TrainConfig(**settings), 11, 3, rng)
+    config = config_mod.TrainConfig(**settings)
+    agents = module(package, "agent")
+    if hasattr(agents, "make_agent"):  # the one place an algorithm is built from a TrainConfig
+        agent = agents.make_agent(config, 11, 3, rng)
+    else:  # the flat layout: ACED took the TrainConfig itself
+        agent = agent_mod.Agent(config, 11, 3, rng)
     return agent, [bench.synthetic_batch(rng, 256, 11, 3) for _ in range(4)], rng
 
 

@@ -32,8 +32,11 @@ ALPHA = 0.7
 
 
 def make_agent(seed=0, obs_dim=OBS_DIM, act_dim=ACT_DIM, **cfg) -> Agent:
+    """ACED built directly from its own settings and the shared sizes, those of a TrainConfig of ``cfg``."""
     cfg.setdefault("hidden", (6, 5))
-    return Agent(TrainConfig(**cfg), obs_dim, act_dim, np.random.default_rng(seed), dtype=np.float64)
+    config = TrainConfig(**cfg)
+    sizes = dict(hidden=config.hidden, lr=config.lr, gamma=config.gamma, tau=config.tau)
+    return Agent(config.algorithm_settings(), obs_dim, act_dim, np.random.default_rng(seed), np.float64, **sizes)
 
 
 def make_batch(seed=0, batch=4, obs_dim=OBS_DIM, act_dim=ACT_DIM, terminated=None, dtype=np.float64) -> Batch:
@@ -136,7 +139,7 @@ def sg_entropy_brute(agent, obs, a):
 
 
 def regularizer_ref(agent, obs, a):
-    reg = agent.config.reg
+    reg = agent.options.reg
     if reg == "ged":
         return ged_power_brute(a)
     if reg == "internal":
@@ -238,7 +241,7 @@ def test_n_q_scores_a_subset_of_the_samples(policy, reg):
     v_next = q_min_ref(agent.qf_target_params, batch.next_obs, a_next[:2]).mean(axis=0) + ALPHA * regularizer_ref(
         agent, batch.next_obs, a_next
     )
-    np.testing.assert_allclose(y, batch.rewards + agent.config.gamma * v_next, rtol=1e-10)
+    np.testing.assert_allclose(y, batch.rewards + agent.gamma * v_next, rtol=1e-10)
 
 
 def test_actor_regularizer_gradient_is_weighted_by_alpha():
@@ -415,7 +418,7 @@ def test_reg_none_has_alpha_zero(alpha):
 )
 def test_automatic_alpha_moves_towards_the_target(policy, reg, target_std, direction):
     agent = make_agent(0, policy=policy, reg=reg, target_std=target_std, n_samples=3, lr=1e-3)
-    assert agent.alpha_target == pytest.approx(ged.target_value(agent.config.phi, ACT_DIM, target_std, reg=reg))
+    assert agent.alpha_target == pytest.approx(ged.target_value(agent.options.phi, ACT_DIM, target_std, reg=reg))
     batch = make_batch(1, batch=6)
     params_before = {k: v.copy() for k, v in agent.actor_params.items()}
     m = agent.update(batch, np.random.default_rng(5))

@@ -23,7 +23,7 @@ OBS_DIM, ACT_DIM = 3, 2
 def build(reg: str, policy: str = "sg", **settings):
     config = TrainConfig(reg=reg, policy=policy, hidden=(5,), **settings)
     actor = actors.make_actor(policy, OBS_DIM, ACT_DIM, config.hidden, np.float64)
-    return make_regularizer(config, actor, np.float64), actor
+    return make_regularizer(config.algorithm_settings(), actor, np.float64), actor
 
 
 def samples(seed=0, n_samples=3, batch=4):

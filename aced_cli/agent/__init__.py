@@ -1,18 +1,19 @@
 """The agent layer: the algorithms (``base.Algorithm``), their actors, critics, regularizers and replay buffer.
 
-``make_agent`` is the one place an algorithm is built, ``check_settings`` the one place its settings
-are checked. A new algorithm is one class implementing ``base.Algorithm`` and one entry in
-``ALGORITHMS``. Nothing here imports the layers above (training, experiments, cli): a TrainConfig
-comes in as an argument.
+``make_agent`` is the one place an algorithm is built from a TrainConfig, ``check_settings`` the one
+place its settings are checked. A new algorithm is one class implementing ``base.Algorithm``, with its
+settings as a frozen dataclass beside it (its ``Settings``), and one entry in ``ALGORITHMS``. Nothing
+here imports the layers above (training, experiments, cli): a TrainConfig comes in as an argument, an
+object with every algorithm's settings and the sizes they share as attributes.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .aced import ACED, Agent  # Agent: ACED's older name, which scripts import
+from .aced import ACED, ACEDSettings, Agent  # Agent: ACED's older name, which scripts import
 from .base import Algorithm, SettingsError
-from .deterministic import DDPG, TD3
+from .deterministic import DDPG, TD3, DeterministicSettings, TD3Settings
 
 # SAC is ACED with the entropy regularizer (the paper's Algorithm 1 covers both): no entry of its own
 ALGORITHMS: dict[str, type[Algorithm]] = {cls.name: cls for cls in (ACED, TD3, DDPG)}
@@ -36,15 +37,26 @@ def check_settings(config) -> None:
     but it is still wrong): a SettingsError with one sentence (``training.config.validate`` passes it
     on as a ConfigError naming the flags)."""
     mine = algorithm_of(config)
-    mine.check_settings(config)
+    mine.check_settings(mine.settings_of(config))
     for other in ALGORITHMS.values():
-        other.check_values(config)
+        other.check_values(other.settings_of(config))
 
 
 def make_agent(config, obs_dim: int, act_dim: int, rng: np.random.Generator, dtype=np.float32) -> Algorithm:
     """The algorithm of a TrainConfig for observations of ``obs_dim`` and actions of ``act_dim``
-    dimensions, its networks drawn from ``rng``."""
-    return algorithm_of(config)(config, obs_dim, act_dim, rng, dtype)
+    dimensions, its networks drawn from ``rng``: its own settings, and the sizes every algorithm shares."""
+    cls = algorithm_of(config)
+    return cls(
+        cls.settings_of(config),
+        obs_dim,
+        act_dim,
+        rng,
+        dtype,
+        hidden=config.hidden,
+        lr=config.lr,
+        gamma=config.gamma,
+        tau=config.tau,
+    )
 
 
 __all__ = [
@@ -52,6 +64,9 @@ __all__ = [
     "ALGORITHMS",
     "DDPG",
     "TD3",
+    "ACEDSettings",
+    "DeterministicSettings",
+    "TD3Settings",
     "Agent",
     "Algorithm",
     "SettingsError",

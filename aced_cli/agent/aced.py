@@ -9,6 +9,7 @@ Algorithm 1's order; F's kind is the regularizer object's business, never tested
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -17,69 +18,139 @@ from .base import Algorithm, SettingsError
 from .buffer import Batch
 from .critics import Critics
 from .regularizers import REGULARIZERS, TARGETS_OF, Estimate, make_regularizer, regularizer_class
-from .settings import Sentence
+from .settings import Sentence, read_alpha, read_name, setting
 
-# agent/actors.py is imported where it is used, not here: the command imports agent/ at its start
-# (training/config.py declares its settings with agent/settings.py), ``aced --help`` included, without
-# loading the policies
+# agent/actors.py is imported where it is used, not here: the command reads ACEDSettings (TrainConfig's
+# fields) at its start, ``aced --help`` included, without loading the policies
 
 MAX_TARGET_STD = 10.0  # of the target law tanh(std Z): ged.target_value's quadrature overflows from about 25
 # what the critics' target adds for s': alpha F(s') (plain, the paper's eq. 8) or alpha (F(s') - T) (centred)
 BONUSES = ("plain", "centred")
 
 
+@dataclass(frozen=True)
+class ACEDSettings:
+    """ACED's own settings (SAC's too: ``reg="entropy"``); the defaults are the paper's (docs/reproduction.md).
+
+    Each field is the one declaration of its setting (``settings.setting``): default, help,
+    ``aced train`` flag and the reader of its text. ``training.config.TrainConfig`` takes them as its own.
+    """
+
+    policy: str = setting(
+        "dm",
+        "policy architecture: dm (Dirac mixture), sg (squashed Gaussian), nf (normalizing flow), "
+        "nn (noisy net), gm (generator)",
+    )
+    reg: str = setting(
+        "ged",
+        "regularizer: ged, internal (pair term only), gmd (Gini mean difference), entropy (SAC; needs sg or nf), none",
+    )
+    phi: str = setting("power-0.25", "GED kernel phi: power-K (0<K<1), log, log1p-K, frac-K, exp-K (K>0)")
+    joint: bool = setting(
+        False,
+        "the joint form -d_phi^2 of the regularizer (Table 2, row 1) instead of the "
+        "per-dimension one (row 2, the paper's choice)",
+    )
+    joint_samples: int = setting(16, "with --joint: uniform draws per state of its Monte Carlo uniform term")
+    atoms: int = setting(32, "atoms per action dimension of the dm policy")
+    noise_dim: int = setting(0, "noise dimension of the gm policy (0: the action dimension)")
+    n_samples: int = setting(
+        2,
+        "actions sampled per state for the regularizer and the Q averages (N >= 2)",
+        flag="--n",  # the sample count N of the paper
+    )
+    n_q: int = setting(
+        0,
+        "of the N samples, how many the critics score in the actor objective and the target "
+        "(0: all N, the paper's choice); fewer is also unbiased and cheaper, the regularizer always uses all N",
+    )
+    alpha: str = setting(
+        "auto", "regularization weight: 'auto' (tuned towards the target) or a number >= 0", read=read_alpha
+    )
+    target_std: float = setting(0.09, "automatic alpha: target F is that of tanh(std * Z), Z ~ N(0, I)")
+    target_of: str = setting(
+        "regularizer",
+        "automatic alpha holds at the target law's value: the regularizer F (the paper's), or its "
+        "pair term alone (spread: how far apart the samples are, wherever they sit)",
+        read=read_name,
+    )
+    init: str = setting(
+        "torch",
+        "aced: initialisation of the actor and critics: torch (PyTorch's nn.Linear default, uniform in "
+        "+-1/sqrt(fan_in)) or fanin (the authors' code: He-uniform weights, gain sqrt(2) before a ReLU)",
+        read=read_name,
+    )
+    bonus: str = setting(
+        "plain",
+        "aced: what the critics' target adds for s': plain, alpha F(s') (the paper's eq. 8), or centred, "
+        "alpha (F(s') - T) with T the automatic alpha's target (about 0 a step once alpha is tuned)",
+        read=read_name,
+    )
+
+    @property
+    def q_samples(self) -> int:
+        """How many of the N samples per state the critics score."""
+        return self.n_q or self.n_samples
+
+    @property
+    def actor_options(self) -> dict:
+        """The architecture's own settings, for ``actors.make_actor``."""
+        return {"dm": {"atoms": self.atoms}, "gm": {"noise_dim": self.noise_dim}}.get(self.policy, {})
+
+    @property
+    def fixed_alpha(self) -> float | None:
+        """The fixed alpha, or None when it is tuned automatically."""
+        return None if self.alpha == "auto" else float(self.alpha)
+
+
 class ACED(Algorithm):
-    """ACED (and SAC) from a TrainConfig; ``Agent`` is the same class under its older name."""
+    """ACED (and SAC) from its ``ACEDSettings``; ``Agent`` is the same class under its older name."""
 
     name = "aced"
+    Settings = ACEDSettings
     logged = ("alpha", "regularizer", "q_loss", "actor_loss")
     diagnostics = ("action_grad_ratio", "param_grad_ratio", "action_std")
     shown = ("alpha", "regularizer")
-    settings = (
-        "policy",
-        "reg",
-        "phi",
-        "joint",
-        "joint_samples",
-        "atoms",
-        "noise_dim",
-        "n_samples",
-        "n_q",
-        "alpha",
-        "target_std",
-        "target_of",
-        "init",
-        "bonus",
-    )
 
-    def __init__(self, config, obs_dim: int, act_dim: int, rng: np.random.Generator, dtype=np.float32):
+    def __init__(
+        self,
+        settings: ACEDSettings,
+        obs_dim: int,
+        act_dim: int,
+        rng: np.random.Generator,
+        dtype=np.float32,
+        *,
+        hidden: tuple[int, ...],
+        lr: float,
+        gamma: float,
+        tau: float,
+    ):
+        self.check_settings(settings)  # one sentence (a SettingsError, a ValueError) for settings that cannot work
         from .actors import make_actor
 
-        self.check_settings(config)  # one sentence (a SettingsError, a ValueError) for settings that cannot work
-        self.config = config
+        self.options = settings
+        self.gamma, self.tau = gamma, tau  # the shared sizes the update reads (hidden and lr built the networks)
         self.obs_dim, self.act_dim, self.dtype = int(obs_dim), int(act_dim), dtype
         self.actor = make_actor(
-            config.policy, obs_dim, act_dim, config.hidden, dtype, weight_init=config.init, **config.actor_options
+            settings.policy, obs_dim, act_dim, hidden, dtype, weight_init=settings.init, **settings.actor_options
         )
         self.actor_params = self.actor.init(rng)  # the actor draws first, then the critics
-        self.critics = Critics(
-            obs_dim, act_dim, config.hidden, rng, config.lr, members=2, dtype=dtype, init=config.init
-        )
+        self.critics = Critics(obs_dim, act_dim, hidden, rng, lr, members=2, dtype=dtype, init=settings.init)
         self.log_alpha = {"log_alpha": np.zeros(1)}  # alpha = exp(log_alpha) starts at 1
-        self.actor_opt = nn.Adam(self.actor_params, lr=config.lr)
-        self.alpha_opt = nn.Adam(self.log_alpha, lr=config.lr)
-        self.regularizer = make_regularizer(config, self.actor, dtype)
-        tuned = self.regularizer.weighted and config.fixed_alpha is None
+        self.actor_opt = nn.Adam(self.actor_params, lr=lr)
+        self.alpha_opt = nn.Adam(self.log_alpha, lr=lr)
+        self.regularizer = make_regularizer(settings, self.actor, dtype)
+        tuned = self.regularizer.weighted and settings.fixed_alpha is None
         # T of the automatic alpha (None: alpha is not tuned)
-        self.alpha_target = self.regularizer.target_value(self.act_dim, config.target_std) if tuned else None
+        self.alpha_target = self.regularizer.target_value(self.act_dim, settings.target_std) if tuned else None
 
     @classmethod
-    def check_values(cls, config) -> None:
+    def check_values(cls, settings: ACEDSettings) -> None:
         """Refuse a policy, regularizer, kernel or target name it does not know, and a count, a
         target or a weight out of range, one sentence each."""
         from .actors import POLICIES
 
-        s = config
+        s = settings
         if s.policy not in POLICIES:
             raise SettingsError(
                 "unknown policy '{got}': choose one of {known}", got=s.policy, known=", ".join(POLICIES)
@@ -125,13 +196,13 @@ class ACED(Algorithm):
                 raise SettingsError("{alpha} must be 'auto' or a number >= 0, got {got}", got=s.alpha)
 
     @classmethod
-    def check_settings(cls, config) -> None:
+    def check_settings(cls, settings: ACEDSettings) -> None:
         """Refuse the settings of the policy, the samples, the regularizer and its weight that cannot
         make an update together, one sentence each."""
         from .actors import DENSITY_POLICIES
 
-        cls.check_values(config)
-        s = config
+        cls.check_values(settings)
+        s = settings
         reg = regularizer_class(s.reg)
         if reg.needs_density and s.policy not in DENSITY_POLICIES:
             raise SettingsError(
@@ -167,10 +238,10 @@ class ACED(Algorithm):
             )
 
     @classmethod
-    def inert_settings(cls, config) -> dict[str, Sentence]:
+    def inert_settings(cls, settings: ACEDSettings) -> dict[str, Sentence]:
         """``atoms`` of a policy other than dm, ``phi`` of a regularizer without a kernel, ...,
         each with the sentence that says why."""
-        s = config
+        s = settings
         inert = {}
         if s.policy != "dm":
             inert["atoms"] = Sentence(
@@ -218,8 +289,8 @@ class ACED(Algorithm):
         """This update's weight of F: 0 without a regularizer, the fixed one, or exp(log_alpha)."""
         if not self.regularizer.weighted:
             return 0.0
-        if self.config.fixed_alpha is not None:
-            return self.config.fixed_alpha
+        if self.options.fixed_alpha is not None:
+            return self.options.fixed_alpha
         return float(np.exp(self.log_alpha["log_alpha"][0]))
 
     @property
@@ -249,7 +320,7 @@ class ACED(Algorithm):
         alpha = self.alpha
         # 0. N reparameterized actions per state at s and at s', and F^(s) with its gradients
         (a_pi, pi_cache), next_sample = self.actor.sample_blocks(
-            self.actor_params, (batch.obs, batch.next_obs), self.config.n_samples, rng
+            self.actor_params, (batch.obs, batch.next_obs), self.options.n_samples, rng
         )
         f_s = self.regularizer.estimate(a_pi, pi_cache, rng)
         q_loss, q = self.critic_step(batch, alpha, rng, next_sample)
@@ -257,7 +328,7 @@ class ACED(Algorithm):
         if diagnostics:
             extra["action_std"] = self.action_std(batch.obs)
         alpha_loss = self.alpha_step(self.regularizer.held_value(a_pi, f_s.value))
-        self.critics.polyak_update(self.config.tau)  # 4. the targets follow the critics
+        self.critics.polyak_update(self.tau)  # 4. the targets follow the critics
         return {
             "q_loss": q_loss,
             "actor_loss": actor_loss,
@@ -310,14 +381,14 @@ class ACED(Algorithm):
         step on average. The actor's gradient and alpha's loss do not change (T is a constant).
         """
         if next_sample is None:
-            next_sample = self.actor.sample(self.actor_params, batch.next_obs, self.config.n_samples, rng)
+            next_sample = self.actor.sample(self.actor_params, batch.next_obs, self.options.n_samples, rng)
         a_next, next_cache = next_sample
         f_next = self.regularizer.estimate(a_next, next_cache, rng, need_grad=False).value if alpha else 0.0
-        if self.config.bonus == "centred" and alpha:
+        if self.options.bonus == "centred" and alpha:
             f_next = f_next - self.alpha_target
-        q_next, _ = self.critics.min_at_samples(batch.next_obs, a_next[: self.config.q_samples], target=True)
+        q_next, _ = self.critics.min_at_samples(batch.next_obs, a_next[: self.options.q_samples], target=True)
         v_next = q_next.mean(axis=0) + alpha * f_next
-        return (batch.rewards + self.config.gamma * (1.0 - batch.terminated) * v_next).astype(self.dtype)
+        return (batch.rewards + self.gamma * (1.0 - batch.terminated) * v_next).astype(self.dtype)
 
     def critic_loss_and_grads(self, batch: Batch, y: np.ndarray) -> tuple[float, dict, np.ndarray]:
         """J_Q = sum over qf1, qf2 of mean_b 1/2 (Q_k(s, a) - y)^2; its gradient; Q (2, B)."""
@@ -340,7 +411,7 @@ class ACED(Algorithm):
         actor's parameters (all of them as one vector), which SAC's entropy has too.
         """
         n_samples, batch, act_dim = a_pi.shape
-        n_q = self.config.q_samples
+        n_q = self.options.q_samples
         q_pi, selected = self.critics.min_at_samples(obs, a_pi[:n_q])
         d_qmin = np.full((n_q * batch, 1), -1.0 / (batch * n_q), dtype=self.dtype)
         d_actions = np.zeros(a_pi.shape, dtype=self.dtype)

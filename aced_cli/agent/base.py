@@ -8,6 +8,7 @@ knows nothing else of its inside: a new algorithm is one new class here, registe
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from abc import ABC, abstractmethod
 from typing import ClassVar
@@ -41,17 +42,26 @@ class SettingsError(AcedError, ValueError):
         return functools.partial(type(self), self.sentence.template, **self.sentence.values), ()
 
 
+@dataclasses.dataclass(frozen=True)
+class NoSettings:
+    """The settings of an algorithm that has none of its own."""
+
+
 class Algorithm(ABC):
     """An off-policy actor-critic: its networks, their optimizers, and one update from a minibatch.
 
-    Built as ``cls(config, obs_dim, act_dim, rng, dtype)`` from a TrainConfig. ``actor`` and
-    ``actor_params`` are the policy (``agent/actors.py``), which a checkpoint's ``load_policy``
-    takes out on its own.
+    Built as ``cls(settings, obs_dim, act_dim, rng, dtype, hidden=..., lr=..., gamma=..., tau=...)``:
+    its own settings (a ``Settings``), then the sizes every algorithm shares (``agent.make_agent``
+    builds one from a TrainConfig so). ``actor`` and ``actor_params`` are the policy
+    (``agent/actors.py``), which a checkpoint's ``load_policy`` takes out on its own.
     """
 
     name: ClassVar[str]  # its key in ``agent.ALGORITHMS`` (``--algo``)
-    # the TrainConfig fields only this algorithm reads (``--phi`` is ACED's): those of the other
-    # algorithms mean nothing for it (``training.config.inert_settings``)
+    # the frozen dataclass of the settings only this algorithm reads (``phi`` is ACED's), each declared
+    # with ``settings.setting``; ``training.config.TrainConfig`` takes its fields as its own
+    Settings: ClassVar[type] = NoSettings
+    # the names of its fields, derived from ``Settings`` (``__init_subclass__``): the settings of the
+    # other algorithms mean nothing for this one (``training.config.inert_settings``)
     settings: ClassVar[tuple[str, ...]] = ()
     # the progress.csv columns this algorithm fills at every evaluation, in order (``progress``)
     logged: ClassVar[tuple[str, ...]] = ()
@@ -63,23 +73,33 @@ class Algorithm(ABC):
     actor: object
     actor_params: dict[str, np.ndarray]
 
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        cls.settings = tuple(f.name for f in dataclasses.fields(cls.Settings))
+
+    @classmethod
+    def settings_of(cls, config):
+        """Its ``Settings`` read from a config holding every algorithm's (a TrainConfig, or any object
+        with those attributes): ``agent.make_agent`` splits a TrainConfig so."""
+        return cls.Settings(**{name: getattr(config, name) for name in cls.settings})
+
     @classmethod
     @abstractmethod
-    def check_values(cls, config) -> None:
-        """Refuse a value of one of its own ``settings`` that is wrong whatever the others say (an
+    def check_values(cls, settings) -> None:
+        """Refuse a value of one of its own settings that is wrong whatever the others say (an
         unknown policy, a negative noise): a SettingsError, one sentence each. It is asked of every
         algorithm, since a wrong value is refused even where it would change nothing."""
 
     @classmethod
-    def check_settings(cls, config) -> None:
-        """Refuse the settings of a TrainConfig this algorithm cannot be built from: its values, then
-        the combinations that cannot work together; a SettingsError, one sentence each."""
-        cls.check_values(config)
+    def check_settings(cls, settings) -> None:
+        """Refuse its own settings that it cannot be built from: their values, then the combinations
+        that cannot work together; a SettingsError, one sentence each."""
+        cls.check_values(settings)
 
     @classmethod
-    def inert_settings(cls, config) -> dict[str, Sentence]:
-        """Of its own ``settings``, those that change nothing for this config (``atoms`` of ACED with
-        an sg policy), each with the sentence that says why (a ``Sentence``, which ``training.config``
+    def inert_settings(cls, settings) -> dict[str, Sentence]:
+        """Of its own settings, those that change nothing for these (``atoms`` of ACED with an sg
+        policy), each with the sentence that says why (a ``Sentence``, which ``training.config``
         renders with the flags); none by default."""
         return {}
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from abc import abstractmethod
+from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
@@ -20,15 +21,38 @@ from .. import nn
 from .base import MAX_COUNT, Algorithm, SettingsError
 from .buffer import Batch
 from .critics import Critics
-from .settings import Sentence
+from .settings import Sentence, setting
 
-# agent/actors.py is imported where it is used, not here: the command imports agent/ at its start
-# (training/config.py declares its settings with agent/settings.py), ``aced --help`` included, without
-# loading the policies
+# agent/actors.py is imported where it is used, not here: the command reads these settings (TrainConfig's
+# fields) at its start, ``aced --help`` included, without loading the policies
 
 # of a noise's std or clip, in units of half the action range: 500 times the width of the box [-1, 1], where
 # a std of 1,000 leaves fewer than 0.1% of the noisy actions off a clip (from about 1e38 float32 overflows)
 MAX_NOISE = 1000.0
+
+
+@dataclass(frozen=True)
+class DeterministicSettings:
+    """The settings of DDPG, which TD3 has too: the exploration noise; the defaults are Fujimoto et al.'s.
+
+    Each field is the one declaration of its setting (``settings.setting``); ``TrainConfig``
+    takes them as its own.
+    """
+
+    exploration_noise: float = setting(
+        0.1, "td3, ddpg: std of the Gaussian exploration noise on the actions, in units of half the action range"
+    )
+
+
+@dataclass(frozen=True)
+class TD3Settings(DeterministicSettings):
+    """TD3's settings: the exploration noise, and its target policy smoothing and its delay."""
+
+    target_policy_noise: float = setting(
+        0.2, "td3: std of the target policy smoothing noise, in units of half the action range"
+    )
+    target_noise_clip: float = setting(0.5, "td3: the smoothing noise is clipped to +-this, in the same units")
+    policy_delay: int = setting(2, "td3: the actor and the target networks move every this many critic updates")
 
 
 def _check_noise(name: str, value: float) -> None:
@@ -53,26 +77,39 @@ class DeterministicActorCritic(Algorithm):
     and in which order an update runs (``update``)."""
 
     members: ClassVar[int]
-    settings = ("exploration_noise",)
+    Settings = DeterministicSettings
     logged = ("q_loss", "actor_loss")
 
-    def __init__(self, config, obs_dim: int, act_dim: int, rng: np.random.Generator, dtype=np.float32):
+    def __init__(
+        self,
+        settings: DeterministicSettings,
+        obs_dim: int,
+        act_dim: int,
+        rng: np.random.Generator,
+        dtype=np.float32,
+        *,
+        hidden: tuple[int, ...],
+        lr: float,
+        gamma: float,
+        tau: float,
+    ):
         from .actors import DeterministicActor
 
-        self.check_settings(config)
-        self.config = config
+        self.check_settings(settings)
+        self.options = settings
+        self.gamma, self.tau = gamma, tau  # the shared sizes the update reads (hidden and lr built the networks)
         self.obs_dim, self.act_dim, self.dtype = int(obs_dim), int(act_dim), dtype
         self.actor = DeterministicActor(
-            int(obs_dim), int(act_dim), tuple(int(h) for h in config.hidden), dtype, noise=config.exploration_noise
+            int(obs_dim), int(act_dim), tuple(int(h) for h in hidden), dtype, noise=settings.exploration_noise
         )
         self.actor_params = self.actor.init(rng)  # the actor draws first, then the critics (as ACED)
         self.actor_target = {k: v.copy() for k, v in self.actor_params.items()}  # the target starts equal
-        self.critics = Critics(obs_dim, act_dim, config.hidden, rng, config.lr, members=self.members, dtype=dtype)
-        self.actor_opt = nn.Adam(self.actor_params, lr=config.lr)
+        self.critics = Critics(obs_dim, act_dim, hidden, rng, lr, members=self.members, dtype=dtype)
+        self.actor_opt = nn.Adam(self.actor_params, lr=lr)
 
     @classmethod
-    def check_values(cls, config) -> None:
-        _check_noise("exploration_noise", config.exploration_noise)
+    def check_values(cls, settings: DeterministicSettings) -> None:
+        _check_noise("exploration_noise", settings.exploration_noise)
 
     @abstractmethod
     def next_actions(self, next_obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
@@ -85,7 +122,7 @@ class DeterministicActorCritic(Algorithm):
         (with one critic, the min is Qtarget_1 itself). Only ``terminated`` stops the bootstrap: at a
         time-limit truncation s' is the true last observation, as in the authors' code."""
         q_next, _ = self.critics.q(batch.next_obs, self.next_actions(batch.next_obs, rng), target=True)
-        return (batch.rewards + self.config.gamma * (1.0 - batch.terminated) * q_next.min(axis=0)).astype(self.dtype)
+        return (batch.rewards + self.gamma * (1.0 - batch.terminated) * q_next.min(axis=0)).astype(self.dtype)
 
     def critic_step(self, batch: Batch, rng: np.random.Generator) -> tuple[float, np.ndarray]:
         """One Adam step of every critic towards y; the loss and Q (K, B) before the step.
@@ -106,8 +143,8 @@ class DeterministicActorCritic(Algorithm):
 
     def polyak_update(self) -> None:
         """Every target follows its network: targets <- tau * online + (1 - tau) * targets."""
-        self.critics.polyak_update(self.config.tau)
-        nn.polyak_update(self.actor_target, self.actor_params, self.config.tau)
+        self.critics.polyak_update(self.tau)
+        nn.polyak_update(self.actor_target, self.actor_params, self.tau)
 
     @staticmethod
     def critic_metrics(q_loss: float, q: np.ndarray) -> dict[str, float]:
@@ -148,34 +185,36 @@ class TD3(DeterministicActorCritic):
 
     name = "td3"
     members = 2
-    settings = (*DeterministicActorCritic.settings, "target_policy_noise", "target_noise_clip", "policy_delay")
+    Settings = TD3Settings
 
-    def __init__(self, config, obs_dim: int, act_dim: int, rng: np.random.Generator, dtype=np.float32):
-        super().__init__(config, obs_dim, act_dim, rng, dtype)
+    def __init__(
+        self, settings: TD3Settings, obs_dim: int, act_dim: int, rng: np.random.Generator, dtype=np.float32, **sizes
+    ):
+        super().__init__(settings, obs_dim, act_dim, rng, dtype, **sizes)  # sizes: hidden, lr, gamma, tau
         self.updates = np.zeros(1, dtype=np.int64)  # critic updates so far: the delay counts them
 
     @classmethod
-    def check_values(cls, config) -> None:
-        super().check_values(config)
-        _check_noise("target_policy_noise", config.target_policy_noise)
-        _check_noise("target_noise_clip", config.target_noise_clip)
-        if config.policy_delay < 1:
+    def check_values(cls, settings: TD3Settings) -> None:
+        super().check_values(settings)
+        _check_noise("target_policy_noise", settings.target_policy_noise)
+        _check_noise("target_noise_clip", settings.target_noise_clip)
+        if settings.policy_delay < 1:
             raise SettingsError(
                 "{policy_delay} must be at least 1 (1: the actor moves at every update), got {got}",
-                got=config.policy_delay,
+                got=settings.policy_delay,
             )
-        if config.policy_delay > MAX_COUNT:  # the updates counter it divides is an int64
+        if settings.policy_delay > MAX_COUNT:  # the updates counter it divides is an int64
             raise SettingsError(
                 "{policy_delay} must be at most {most:,} (the most updates a run counts), got {got:,}",
                 most=MAX_COUNT,
-                got=config.policy_delay,
+                got=settings.policy_delay,
             )
 
     @classmethod
-    def inert_settings(cls, config) -> dict[str, Sentence]:
+    def inert_settings(cls, settings: TD3Settings) -> dict[str, Sentence]:
         """``target_noise_clip`` without a smoothing noise to clip."""
         inert = {}
-        if config.target_policy_noise == 0:
+        if settings.target_policy_noise == 0:
             inert["target_noise_clip"] = Sentence(
                 "{target_noise_clip} clips the target policy noise; it means nothing with {target_policy_noise} 0"
             )
@@ -188,7 +227,7 @@ class TD3(DeterministicActorCritic):
         self.updates += 1
         q_loss, q = self.critic_step(batch, rng)
         metrics = self.critic_metrics(q_loss, q)
-        if self.updates[0] % self.config.policy_delay == 0:
+        if self.updates[0] % self.options.policy_delay == 0:
             metrics["actor_loss"] = self.actor_step(batch.obs)
             self.polyak_update()
         return metrics
@@ -199,8 +238,8 @@ class TD3(DeterministicActorCritic):
         from .actors import standard_normal
 
         mu = self.actor.mode(self.actor_target, next_obs)
-        noise = self.config.target_policy_noise * standard_normal(rng, mu.shape, self.dtype)
-        clip = self.config.target_noise_clip
+        noise = self.options.target_policy_noise * standard_normal(rng, mu.shape, self.dtype)
+        clip = self.options.target_noise_clip
         return np.clip(mu + np.clip(noise, -clip, clip), -1.0, 1.0)
 
     def scalars(self) -> dict[str, np.ndarray]:

@@ -31,7 +31,7 @@ class Estimate(NamedTuple):
 
 
 class Regularizer(ABC):
-    """One regularizer F, built from a TrainConfig by ``make_regularizer``."""
+    """One regularizer F, built from ACED's settings (``aced.ACEDSettings``) by ``make_regularizer``."""
 
     name: ClassVar[str]  # its --reg
     title: ClassVar[str]  # how a sentence names it
@@ -46,8 +46,9 @@ class Regularizer(ABC):
         self.dtype = dtype  # the precision of the estimate: the networks' one
 
     @classmethod
-    def from_config(cls, config, actor, dtype=np.float32) -> Regularizer:
-        """This regularizer with the settings of a TrainConfig; ``actor`` is the policy it regularizes."""
+    def from_settings(cls, settings, actor, dtype=np.float32) -> Regularizer:
+        """This regularizer with ACED's settings (its ``phi``, ``joint``, ...); ``actor`` is the policy it
+        regularizes."""
         return cls(dtype=dtype)
 
     @abstractmethod
@@ -101,8 +102,9 @@ class GEDRegularizer(_SampleBased):
         self.spread = spread  # automatic alpha holds the pair term alone (--target-of spread)
 
     @classmethod
-    def from_config(cls, config, actor, dtype=np.float32) -> GEDRegularizer:
-        return cls(config.phi, not config.joint, config.joint_samples, config.target_of == "spread", dtype)
+    def from_settings(cls, settings, actor, dtype=np.float32) -> GEDRegularizer:
+        s = settings
+        return cls(s.phi, not s.joint, s.joint_samples, s.target_of == "spread", dtype)
 
     def estimate(self, actions, cache, rng=None, need_grad=True) -> Estimate:
         value, d_actions = ged.regularizer_value_and_grad(
@@ -143,8 +145,8 @@ class InternalEnergy(_SampleBased):
         self.phi = ged.get_phi(phi)
 
     @classmethod
-    def from_config(cls, config, actor, dtype=np.float32) -> InternalEnergy:
-        return cls(config.phi, not config.joint, dtype)
+    def from_settings(cls, settings, actor, dtype=np.float32) -> InternalEnergy:
+        return cls(settings.phi, not settings.joint, dtype)
 
     def estimate(self, actions, cache, rng=None, need_grad=True) -> Estimate:
         value, d_actions = ged.internal_energy_value_and_grad(
@@ -164,8 +166,8 @@ class GiniMeanDifference(_SampleBased):
     target_phi: ClassVar[str] = "power-0.5"
 
     @classmethod
-    def from_config(cls, config, actor, dtype=np.float32) -> GiniMeanDifference:
-        return cls(not config.joint, dtype)
+    def from_settings(cls, settings, actor, dtype=np.float32) -> GiniMeanDifference:
+        return cls(not settings.joint, dtype)
 
     def estimate(self, actions, cache, rng=None, need_grad=True) -> Estimate:
         value, d_actions = ged.gmd_value_and_grad(actions, per_dim=self.per_dim, dtype=self.dtype)
@@ -187,7 +189,7 @@ class Entropy(Regularizer):
         self.actor = actor  # whose log_prob(cache) gives log pi of its samples
 
     @classmethod
-    def from_config(cls, config, actor, dtype=np.float32) -> Entropy:
+    def from_settings(cls, settings, actor, dtype=np.float32) -> Entropy:
         return cls(actor, dtype)
 
     def estimate(self, actions, cache, rng=None, need_grad=True) -> Estimate:
@@ -229,6 +231,7 @@ def regularizer_class(name: str) -> type[Regularizer]:
     return REGULARIZERS[name]
 
 
-def make_regularizer(config, actor, dtype=np.float32) -> Regularizer:
-    """The regularizer of a TrainConfig (its ``reg``, ``phi``, ``joint``, ... ) for the policy ``actor``."""
-    return regularizer_class(config.reg).from_config(config, actor, dtype)
+def make_regularizer(settings, actor, dtype=np.float32) -> Regularizer:
+    """The regularizer of ACED's settings (an ``aced.ACEDSettings``: its ``reg``, ``phi``, ``joint``, ...) for
+    the policy ``actor``."""
+    return regularizer_class(settings.reg).from_settings(settings, actor, dtype)

@@ -1,7 +1,9 @@
-"""Every setting of a training run in one frozen dataclass; the defaults are the paper's (docs/reproduction.md).
+"""Every setting of a training run in one flat frozen dataclass; the defaults are the paper's (docs/reproduction.md).
 
-Each field is the one declaration of its setting (``agent.settings.setting``): default, help, ``aced train``
-flag and the reader of its text. ``aced train``'s options and a sweep's inline variants are built from the fields.
+Each setting is declared once (``agent.settings.setting``: default, help, ``aced train`` flag and the
+reader of its text): the run's own and the sizes every algorithm shares in ``RunSettings`` here, each
+algorithm's own in its ``Settings`` beside its class in ``agent/``. ``TrainConfig`` gathers them all as
+its fields; ``aced train``'s options and a sweep's inline variants are built from its fields.
 """
 
 from __future__ import annotations
@@ -10,9 +12,10 @@ import dataclasses
 import json
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
-from ..agent.settings import read_alpha, read_name, read_widths, setting
+from .. import agent
+from ..agent.settings import read_name, read_widths, setting
 from ..errors import AcedError
 
 
@@ -21,7 +24,12 @@ class ConfigError(AcedError, ValueError):
 
 
 @dataclass(frozen=True)
-class TrainConfig:
+class RunSettings:
+    """The run's own settings and the sizes every algorithm shares (``hidden``, ``lr``, ``gamma``, ``tau``).
+
+    ``env`` and ``algo`` lead TrainConfig's fields, the algorithms' settings follow them, then the rest of these.
+    """
+
     env: str = setting("Hopper-v4", "Gymnasium environment id (module:EnvId for your own registered envs)")
     algo: str = setting(
         "aced",
@@ -29,64 +37,6 @@ class TrainConfig:
         "TD3 and re-tuned DDPG)",
         read=read_name,
     )
-    policy: str = setting(
-        "dm",
-        "policy architecture: dm (Dirac mixture), sg (squashed Gaussian), nf (normalizing flow), "
-        "nn (noisy net), gm (generator)",
-    )
-    reg: str = setting(
-        "ged",
-        "regularizer: ged, internal (pair term only), gmd (Gini mean difference), entropy (SAC; needs sg or nf), none",
-    )
-    phi: str = setting("power-0.25", "GED kernel phi: power-K (0<K<1), log, log1p-K, frac-K, exp-K (K>0)")
-    joint: bool = setting(
-        False,
-        "the joint form -d_phi^2 of the regularizer (Table 2, row 1) instead of the "
-        "per-dimension one (row 2, the paper's choice)",
-    )
-    joint_samples: int = setting(16, "with --joint: uniform draws per state of its Monte Carlo uniform term")
-    atoms: int = setting(32, "atoms per action dimension of the dm policy")
-    noise_dim: int = setting(0, "noise dimension of the gm policy (0: the action dimension)")
-    n_samples: int = setting(
-        2,
-        "actions sampled per state for the regularizer and the Q averages (N >= 2)",
-        flag="--n",  # the sample count N of the paper
-    )
-    n_q: int = setting(
-        0,
-        "of the N samples, how many the critics score in the actor objective and the target "
-        "(0: all N, the paper's choice); fewer is also unbiased and cheaper, the regularizer always uses all N",
-    )
-    alpha: str = setting(
-        "auto", "regularization weight: 'auto' (tuned towards the target) or a number >= 0", read=read_alpha
-    )
-    target_std: float = setting(0.09, "automatic alpha: target F is that of tanh(std * Z), Z ~ N(0, I)")
-    target_of: str = setting(
-        "regularizer",
-        "automatic alpha holds at the target law's value: the regularizer F (the paper's), or its "
-        "pair term alone (spread: how far apart the samples are, wherever they sit)",
-        read=read_name,
-    )
-    init: str = setting(
-        "torch",
-        "aced: initialisation of the actor and critics: torch (PyTorch's nn.Linear default, uniform in "
-        "+-1/sqrt(fan_in)) or fanin (the authors' code: He-uniform weights, gain sqrt(2) before a ReLU)",
-        read=read_name,
-    )
-    bonus: str = setting(
-        "plain",
-        "aced: what the critics' target adds for s': plain, alpha F(s') (the paper's eq. 8), or centred, "
-        "alpha (F(s') - T) with T the automatic alpha's target (about 0 a step once alpha is tuned)",
-        read=read_name,
-    )
-    exploration_noise: float = setting(
-        0.1, "td3, ddpg: std of the Gaussian exploration noise on the actions, in units of half the action range"
-    )
-    target_policy_noise: float = setting(
-        0.2, "td3: std of the target policy smoothing noise, in units of half the action range"
-    )
-    target_noise_clip: float = setting(0.5, "td3: the smoothing noise is clipped to +-this, in the same units")
-    policy_delay: int = setting(2, "td3: the actor and the target networks move every this many critic updates")
     steps: int = setting(200_000, "total environment steps")
     seed: int = setting(0, "seed of the one random generator the run threads through everything")
     learning_starts: int = setting(10_000, "uniform random actions (and no updates) before this step")
@@ -110,20 +60,35 @@ class TrainConfig:
         "the action std, the gradient ratios and steps/s every 250 updates (needs tensorboardX: the tensorboard extra)",
     )
 
-    @property
-    def q_samples(self) -> int:
-        """How many of the N samples per state the critics score."""
-        return self.n_q or self.n_samples
 
-    @property
-    def actor_options(self) -> dict:
-        """The architecture's own settings, for ``actors.make_actor``."""
-        return {"dm": {"atoms": self.atoms}, "gm": {"noise_dim": self.noise_dim}}.get(self.policy, {})
+LEADING = ("env", "algo")  # the run's settings before the algorithms' ones in TrainConfig
 
-    @property
-    def fixed_alpha(self) -> float | None:
-        """The fixed alpha, or None when it is tuned automatically."""
-        return None if self.alpha == "auto" else float(self.alpha)
+
+def _gathered_fields() -> list[tuple]:
+    """TrainConfig's fields, copied from where each is declared: ``LEADING`` of RunSettings, then every
+    algorithm's ``Settings`` in the order of ``agent.ALGORITHMS`` (a setting two algorithms share, as TD3's
+    and DDPG's ``exploration_noise``, once), then the rest of RunSettings."""
+    run = dataclasses.fields(RunSettings)
+    declared = {f.name: f for f in run if f.name in LEADING}
+    for algorithm in agent.ALGORITHMS.values():
+        for f in dataclasses.fields(algorithm.Settings):
+            seen = declared.setdefault(f.name, f)
+            if (seen.default, seen.metadata) != (f.default, f.metadata):
+                raise TypeError(f"the setting '{f.name}' of --algo {algorithm.name} is declared twice, differently")
+    for f in run:
+        if f.name in declared and f.name not in LEADING:
+            raise TypeError(f"the setting '{f.name}' is declared both by the run and by an algorithm")
+        declared.setdefault(f.name, f)
+    return [(f.name, f.type, field(default=f.default, metadata=f.metadata)) for f in declared.values()]
+
+
+class _TrainConfigMethods:
+    """What TrainConfig does besides holding its fields."""
+
+    def algorithm_settings(self):
+        """The settings of the run's algorithm (an ``ACEDSettings`` for aced, a ``TD3Settings`` for td3, ...)
+        from these fields, which ``agent.make_agent`` builds it from."""
+        return agent.algorithm_of(self).settings_of(self)
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
@@ -144,6 +109,19 @@ class TrainConfig:
             raise ConfigError(f"not an object of settings but {json.dumps(d)[:40]}")
         known = {f.name for f in dataclasses.fields(cls)}
         return cls(**{k: stored_value(k, v) for k, v in stored_settings(d).items() if k in known})
+
+
+TrainConfig = dataclasses.make_dataclass(
+    "TrainConfig", _gathered_fields(), bases=(_TrainConfigMethods,), frozen=True, namespace={"__module__": __name__}
+)
+TrainConfig.__doc__ = """Every setting of a training run, flat: one field each, in the order of ``aced train --help``.
+
+``dataclasses.make_dataclass`` copies the fields from where each is declared (``_gathered_fields``): ``env``
+and ``algo`` of ``RunSettings``; ACED's (``policy`` ... ``bonus``) of ``agent.aced.ACEDSettings``; TD3's and
+DDPG's (``exploration_noise`` ... ``policy_delay``) of ``agent.deterministic.TD3Settings``; then the rest of
+``RunSettings`` (``steps`` ... ``tensorboard``). ``algorithm_settings()`` is the settings object of the run's
+algorithm; a sweep's variant is a ``dataclasses.replace`` of one, config.json its ``to_dict``.
+"""
 
 
 RENAMED = {"n": "n_samples"}  # old name -> new, for run folders and checkpoints written before
@@ -259,7 +237,6 @@ def cap_threads(threads: int) -> int:
 
 def validate(config: TrainConfig) -> None:
     """Refuse settings that cannot make a run, with one sentence each."""
-    from .. import agent
     from ..agent.base import MAX_COUNT
 
     try:  # the algorithms' own settings, checked in agent/ and named here by their flags
@@ -309,8 +286,6 @@ def validate(config: TrainConfig) -> None:
 def other_algorithms_settings(config: TrainConfig) -> dict[str, list[str]]:
     """The settings that only other algorithms than ``config.algo`` read (``--phi`` for TD3), each
     with the names of those that read it; none for an unknown algorithm."""
-    from .. import agent
-
     mine = agent.ALGORITHMS.get(config.algo)
     if mine is None:
         return {}
@@ -330,15 +305,13 @@ def inert_settings(config: TrainConfig) -> dict[str, str]:
     ``aced sweep`` refuses one that a variant sets; reports read them as their defaults (``canonical``),
     so that they never split a variant.
     """
-    from .. import agent  # here: aced --help loads no network code
-
     inert = {}
     for name, owners in other_algorithms_settings(config).items():
         inert[name] = (
             f"{flag_of(name)} is a setting of --algo {' and '.join(owners)}; it means nothing with --algo {config.algo}"
         )
     if config.algo in agent.ALGORITHMS:
-        why = agent.ALGORITHMS[config.algo].inert_settings(config)
+        why = agent.ALGORITHMS[config.algo].inert_settings(config.algorithm_settings())
         inert.update({name: sentence.render(flag_of) for name, sentence in why.items()})
     if config.eval_every == 0:
         inert["eval_episodes"] = "--eval-episodes means nothing with --eval-every 0 (no evaluations)"

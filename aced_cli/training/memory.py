@@ -56,7 +56,7 @@ def update_nbytes(config: TrainConfig, obs_dim: int, act_dim: int) -> int:
     per_sample = config.policy in ("nn", "gm")
     actor_rows = 2 * b * (k if per_sample else 1)
     actor_width = (m + z + sum(h) + out) * (3 if config.policy == "nn" else 1)  # nn: its noise too
-    critic_rows = b * (1 + 2 * config.q_samples)
+    critic_rows = b * (1 + 2 * config.algorithm_settings().q_samples)
     critic_width = 2 * (m + n + sum(h) + 1)
     # the regularizer's differences, kernel values and derivatives live together
     pairs = 4 * (k * k * b * n + (k * config.joint_samples * b * n if config.joint else 0))
