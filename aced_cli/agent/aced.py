@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import ged, nn
-from .base import Algorithm, SettingsError
+from .base import Algorithm, SettingsError, mlp_params
 from .buffer import Batch
 from .critics import Critics
 from .regularizers import REGULARIZERS, TARGETS_OF, Estimate, make_regularizer, regularizer_class
@@ -283,6 +283,30 @@ class ACED(Algorithm):
                 "{target_of} says what the automatic alpha holds; it means nothing here (" + why + ")", got=s.reg
             )
         return inert
+
+    @classmethod
+    def update_nbytes(
+        cls, settings: ACEDSettings, obs_dim: int, act_dim: int, batch_size: int, hidden: tuple[int, ...]
+    ) -> int:
+        """The actor's and both critics' layers for every row the update feeds them, and the
+        regularizer's (N, N, B, n) pairs."""
+        s = settings
+        m, n, h, b, k = obs_dim, act_dim, hidden, batch_size, s.n_samples
+        out = {"dm": n * s.atoms, "sg": 2 * n, "nf": 2 * n}.get(s.policy, n)
+        z = (s.noise_dim or n) if s.policy == "gm" else 0
+        actor = mlp_params((m + z, *h, out)) * (2 if s.policy == "nn" else 1)  # nn: a mean and a sigma
+        critics = 2 * mlp_params((m + n, *h, 1))
+        params = 4 * actor + 5 * critics  # weights, gradients, Adam's m and v; the critics' targets too
+        # one actor forward at s and s' (one row per sample for nn and gm), the critics at B pairs for
+        # their loss and at q_samples actions per state at s (actor step) and at s' (target)
+        per_sample = s.policy in ("nn", "gm")
+        actor_rows = 2 * b * (k if per_sample else 1)
+        actor_width = (m + z + sum(h) + out) * (3 if s.policy == "nn" else 1)  # nn: its noise too
+        critic_rows = b * (1 + 2 * s.q_samples)
+        critic_width = 2 * (m + n + sum(h) + 1)
+        # the regularizer's differences, kernel values and derivatives live together
+        pairs = 4 * (k * k * b * n + (k * s.joint_samples * b * n if s.joint else 0))
+        return 4 * (params + actor_rows * actor_width + critic_rows * critic_width + pairs)
 
     @property
     def alpha(self) -> float:

@@ -103,6 +103,13 @@ class Algorithm(ABC):
         renders with the flags); none by default."""
         return {}
 
+    @classmethod
+    @abstractmethod
+    def update_nbytes(cls, settings, obs_dim: int, act_dim: int, batch_size: int, hidden: tuple[int, ...]) -> int:
+        """About how many bytes its networks (with their targets, gradients and Adam moments) and the
+        activations of one update take, float32: an estimate to refuse sizes that no memory holds, not a
+        measurement (``training.memory.check_update_memory``; ``tests/test_bad_options.py`` compares the two)."""
+
     @abstractmethod
     def update(self, batch: Batch, rng: np.random.Generator, diagnostics: bool = False) -> dict[str, float]:
         """One update from a minibatch; its metrics (with ``diagnostics``, also those of ``diagnostics``).
@@ -178,6 +185,11 @@ class Algorithm(ABC):
                 arr[...] = state[name]
             for name, opt in self.optimizers().items():
                 opt.load_state_dict(opt_states[name])
+
+
+def mlp_params(sizes) -> int:
+    """The weights and biases of an MLP of layer ``sizes``, for ``update_nbytes``."""
+    return sum(a * b + b for a, b in zip(sizes[:-1], sizes[1:]))
 
 
 def check_like(prefix: str, params: dict, loaded: dict) -> None:

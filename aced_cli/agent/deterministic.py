@@ -18,7 +18,7 @@ from typing import ClassVar
 import numpy as np
 
 from .. import nn
-from .base import MAX_COUNT, Algorithm, SettingsError
+from .base import MAX_COUNT, Algorithm, SettingsError, mlp_params
 from .buffer import Batch
 from .critics import Critics
 from .settings import Sentence, setting
@@ -110,6 +110,18 @@ class DeterministicActorCritic(Algorithm):
     @classmethod
     def check_values(cls, settings: DeterministicSettings) -> None:
         _check_noise("exploration_noise", settings.exploration_noise)
+
+    @classmethod
+    def update_nbytes(
+        cls, settings: DeterministicSettings, obs_dim: int, act_dim: int, batch_size: int, hidden: tuple[int, ...]
+    ) -> int:
+        """The actor and its target, the K = ``members`` critics and their targets, one actor forward at
+        s and at s', the critics at the batch, at s' and (Q_1) at mu(s)."""
+        m, n, h, b, k = obs_dim, act_dim, hidden, batch_size, cls.members
+        actor, critics = mlp_params((m, *h, n)), k * mlp_params((m + n, *h, 1))
+        params = 5 * (actor + critics)  # weights, gradients, Adam's m and v, targets
+        rows = 2 * b * (m + sum(h) + n) + 3 * b * k * (m + n + sum(h) + 1)
+        return 4 * (params + rows)
 
     @abstractmethod
     def next_actions(self, next_obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
