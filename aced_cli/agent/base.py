@@ -8,6 +8,8 @@ knows nothing else of its inside: a new algorithm is one new class here, registe
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 from abc import ABC, abstractmethod
 from typing import ClassVar
 
@@ -16,27 +18,50 @@ import numpy as np
 from .. import nn
 from ..errors import AcedError
 from .buffer import Batch
+from .settings import Sentence
 
 # the most steps a run takes and updates it counts: its counters (Adam's t, TD3's updates) are int64
 MAX_COUNT = 2**63 - 1
 
 
 class SettingsError(AcedError, ValueError):
-    """Settings an algorithm cannot be built from, with one sentence saying why (``training.config``
-    passes it on as a ConfigError with the same sentence)."""
+    """Settings an algorithm cannot be built from, with one sentence saying why: a ``settings.Sentence``,
+    ``SettingsError("{atoms} must be at least 1, got {got}", got=0)``. Its ``str`` names the settings as
+    the library does ("atoms must be at least 1, got 0"); ``training.config.validate`` passes it on as a
+    ConfigError naming their flags (``render(flag_of)``: "--atoms must be at least 1, got 0")."""
+
+    def __init__(self, template: str, **values):
+        self.sentence = Sentence(template, **values)
+        super().__init__(str(self.sentence))
+
+    def render(self, name_of=str) -> str:
+        """The sentence, each setting it names written as ``name_of(name)``."""
+        return self.sentence.render(name_of)
+
+    def __reduce__(self):  # a copy or a pickle is built from the template, as this one was
+        return functools.partial(type(self), self.sentence.template, **self.sentence.values), ()
+
+
+@dataclasses.dataclass(frozen=True)
+class NoSettings:
+    """The settings of an algorithm that has none of its own."""
 
 
 class Algorithm(ABC):
     """An off-policy actor-critic: its networks, their optimizers, and one update from a minibatch.
 
-    Built as ``cls(config, obs_dim, act_dim, rng, dtype)`` from a TrainConfig. ``actor`` and
-    ``actor_params`` are the policy (``agent/actors.py``), which a checkpoint's ``load_policy``
-    takes out on its own.
+    Built as ``cls(settings, obs_dim, act_dim, rng, dtype, hidden=..., lr=..., gamma=..., tau=...)``:
+    its own settings (a ``Settings``), then the sizes every algorithm shares (``agent.make_agent``
+    builds one from a TrainConfig so). ``actor`` and ``actor_params`` are the policy
+    (``agent/actors.py``), which a checkpoint's ``load_policy`` takes out on its own.
     """
 
     name: ClassVar[str]  # its key in ``agent.ALGORITHMS`` (``--algo``)
-    # the TrainConfig fields only this algorithm reads (``--phi`` is ACED's): those of the other
-    # algorithms mean nothing for it (``training.config.inert_settings``)
+    # the frozen dataclass of the settings only this algorithm reads (``phi`` is ACED's), each declared
+    # with ``settings.setting``; ``training.config.TrainConfig`` takes its fields as its own
+    Settings: ClassVar[type] = NoSettings
+    # the names of its fields, derived from ``Settings`` (``__init_subclass__``): the settings of the
+    # other algorithms mean nothing for this one (``training.config.inert_settings``)
     settings: ClassVar[tuple[str, ...]] = ()
     # the progress.csv columns this algorithm fills at every evaluation, in order (``progress``)
     logged: ClassVar[tuple[str, ...]] = ()
@@ -48,24 +73,42 @@ class Algorithm(ABC):
     actor: object
     actor_params: dict[str, np.ndarray]
 
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        cls.settings = tuple(f.name for f in dataclasses.fields(cls.Settings))
+
+    @classmethod
+    def settings_of(cls, config):
+        """Its ``Settings`` read from a config holding every algorithm's (a TrainConfig, or any object
+        with those attributes): ``agent.make_agent`` splits a TrainConfig so."""
+        return cls.Settings(**{name: getattr(config, name) for name in cls.settings})
+
     @classmethod
     @abstractmethod
-    def check_values(cls, config) -> None:
-        """Refuse a value of one of its own ``settings`` that is wrong whatever the others say (an
+    def check_values(cls, settings) -> None:
+        """Refuse a value of one of its own settings that is wrong whatever the others say (an
         unknown policy, a negative noise): a SettingsError, one sentence each. It is asked of every
         algorithm, since a wrong value is refused even where it would change nothing."""
 
     @classmethod
-    def check_settings(cls, config) -> None:
-        """Refuse the settings of a TrainConfig this algorithm cannot be built from: its values, then
-        the combinations that cannot work together; a SettingsError, one sentence each."""
-        cls.check_values(config)
+    def check_settings(cls, settings) -> None:
+        """Refuse its own settings that it cannot be built from: their values, then the combinations
+        that cannot work together; a SettingsError, one sentence each."""
+        cls.check_values(settings)
 
     @classmethod
-    def inert_settings(cls, config) -> dict[str, str]:
-        """Of its own ``settings``, those that change nothing for this config (``--atoms`` of ACED with
-        an sg policy), each with the sentence that says why; none by default."""
+    def inert_settings(cls, settings) -> dict[str, Sentence]:
+        """Of its own settings, those that change nothing for these (``atoms`` of ACED with an sg
+        policy), each with the sentence that says why (a ``Sentence``, which ``training.config``
+        renders with the flags); none by default."""
         return {}
+
+    @classmethod
+    @abstractmethod
+    def update_nbytes(cls, settings, obs_dim: int, act_dim: int, batch_size: int, hidden: tuple[int, ...]) -> int:
+        """About how many bytes its networks (with their targets, gradients and Adam moments) and the
+        activations of one update take, float32: an estimate to refuse sizes that no memory holds, not a
+        measurement (``training.memory.check_update_memory``; ``tests/test_bad_options.py`` compares the two)."""
 
     @abstractmethod
     def update(self, batch: Batch, rng: np.random.Generator, diagnostics: bool = False) -> dict[str, float]:
@@ -142,6 +185,11 @@ class Algorithm(ABC):
                 arr[...] = state[name]
             for name, opt in self.optimizers().items():
                 opt.load_state_dict(opt_states[name])
+
+
+def mlp_params(sizes) -> int:
+    """The weights and biases of an MLP of layer ``sizes``, for ``update_nbytes``."""
+    return sum(a * b + b for a, b in zip(sizes[:-1], sizes[1:]))
 
 
 def check_like(prefix: str, params: dict, loaded: dict) -> None:

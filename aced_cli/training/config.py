@@ -1,7 +1,9 @@
-"""Every setting of a training run in one frozen dataclass; the defaults are the paper's (docs/reproduction.md).
+"""Every setting of a training run in one flat frozen dataclass; the defaults are the paper's (docs/reproduction.md).
 
-Each field is the one declaration of its setting: default, help, ``aced train`` flag and the reader of
-its text. ``aced train``'s options and a sweep's inline variants are built from the fields.
+Each setting is declared once (``agent.settings.setting``: default, help, ``aced train`` flag and the
+reader of its text): the run's own and the sizes every algorithm shares in ``RunSettings`` here, each
+algorithm's own in its ``Settings`` beside its class in ``agent/``. ``TrainConfig`` gathers them all as
+its fields; ``aced train``'s options and a sweep's inline variants are built from its fields.
 """
 
 from __future__ import annotations
@@ -12,6 +14,8 @@ import math
 import os
 from dataclasses import dataclass, field
 
+from .. import agent
+from ..agent.settings import read_name, read_widths, setting
 from ..errors import AcedError
 
 
@@ -19,165 +23,72 @@ class ConfigError(AcedError, ValueError):
     """Settings that cannot make a run, with one sentence saying why."""
 
 
-# ---------------------------------------------------------------------------
-# Readers of a setting's command-line text: each returns the value or raises ValueError with what
-# follows the flag in the one sentence a user reads ("--steps" + " takes an integer, got 'abc'").
-
-
-def _integer(text: str) -> int:
-    try:
-        return int(text)
-    except ValueError:
-        raise ValueError(f"takes an integer, got '{text}'") from None
-
-
-def _real(text: str) -> float:
-    try:
-        return float(text)
-    except ValueError:
-        raise ValueError(f"takes a number, got '{text}'") from None
-
-
-def _text(text: str) -> str:
-    return text
-
-
-def _name(text: str) -> str:
-    """A word from a list (``--target-of Spread`` is ``spread``)."""
-    return text.strip().lower()
-
-
-def _alpha(text: str) -> str:
-    """'auto' or a number, kept as written (lower-cased): a run folder's config.json shows it so."""
-    value = _name(text)
-    if value != "auto":
-        try:
-            float(value)
-        except ValueError:
-            raise ValueError(f"must be 'auto' or a number >= 0, got '{text}'") from None
-    return value
-
-
-def _widths(text: str) -> tuple[int, ...]:
-    try:
-        widths = tuple(int(w) for w in text.split(",") if w.strip())
-    except ValueError:
-        raise ValueError(f"takes comma-separated layer widths such as 256,256, got '{text}'") from None
-    if not widths or any(w < 1 for w in widths):
-        raise ValueError(f"takes positive layer widths such as 256,256, got '{text}'")
-    return widths
-
-
-_READERS = {int: _integer, float: _real, str: _text}  # by the type of the default; a switch (bool) has none
-
-
-def _f(default, help: str, *, flag: str | None = None, read=None):
-    """A setting: its default, its one-line help, its ``aced train`` flag (``--name`` with dashes unless
-    given) and the reader of its text (by the default's type unless given; a switch such as --joint takes none)."""
-    read = read or _READERS.get(type(default))
-    return field(default=default, metadata={"help": help, "flag": flag, "read": read})
-
-
 @dataclass(frozen=True)
-class TrainConfig:
-    env: str = _f("Hopper-v4", "Gymnasium environment id (module:EnvId for your own registered envs)")
-    algo: str = _f(
+class RunSettings:
+    """The run's own settings and the sizes every algorithm shares (``hidden``, ``lr``, ``gamma``, ``tau``).
+
+    ``env`` and ``algo`` lead TrainConfig's fields, the algorithms' settings follow them, then the rest of these.
+    """
+
+    env: str = setting("Hopper-v4", "Gymnasium environment id (module:EnvId for your own registered envs)")
+    algo: str = setting(
         "aced",
         "algorithm: aced (ACED; SAC with --reg entropy --policy sg --n 1), td3 or ddpg (Fujimoto et al.'s "
         "TD3 and re-tuned DDPG)",
-        read=_name,
+        read=read_name,
     )
-    policy: str = _f(
-        "dm",
-        "policy architecture: dm (Dirac mixture), sg (squashed Gaussian), nf (normalizing flow), "
-        "nn (noisy net), gm (generator)",
+    steps: int = setting(200_000, "total environment steps")
+    seed: int = setting(0, "seed of the one random generator the run threads through everything")
+    learning_starts: int = setting(10_000, "uniform random actions (and no updates) before this step")
+    batch_size: int = setting(256, "minibatch size of each update")
+    hidden: tuple[int, ...] = setting(
+        (256, 256), "hidden layer widths of the actor and of each critic", read=read_widths
     )
-    reg: str = _f(
-        "ged",
-        "regularizer: ged, internal (pair term only), gmd (Gini mean difference), entropy (SAC; needs sg or nf), none",
-    )
-    phi: str = _f("power-0.25", "GED kernel phi: power-K (0<K<1), log, log1p-K, frac-K, exp-K (K>0)")
-    joint: bool = _f(
-        False,
-        "the joint form -d_phi^2 of the regularizer (Table 2, row 1) instead of the "
-        "per-dimension one (row 2, the paper's choice)",
-    )
-    joint_samples: int = _f(16, "with --joint: uniform draws per state of its Monte Carlo uniform term")
-    atoms: int = _f(32, "atoms per action dimension of the dm policy")
-    noise_dim: int = _f(0, "noise dimension of the gm policy (0: the action dimension)")
-    n_samples: int = _f(
-        2,
-        "actions sampled per state for the regularizer and the Q averages (N >= 2)",
-        flag="--n",  # the sample count N of the paper
-    )
-    n_q: int = _f(
-        0,
-        "of the N samples, how many the critics score in the actor objective and the target "
-        "(0: all N, the paper's choice); fewer is also unbiased and cheaper, the regularizer always uses all N",
-    )
-    alpha: str = _f("auto", "regularization weight: 'auto' (tuned towards the target) or a number >= 0", read=_alpha)
-    target_std: float = _f(0.09, "automatic alpha: target F is that of tanh(std * Z), Z ~ N(0, I)")
-    target_of: str = _f(
-        "regularizer",
-        "automatic alpha holds at the target law's value: the regularizer F (the paper's), or its "
-        "pair term alone (spread: how far apart the samples are, wherever they sit)",
-        read=_name,
-    )
-    init: str = _f(
-        "torch",
-        "aced: initialisation of the actor and critics: torch (PyTorch's nn.Linear default, uniform in "
-        "+-1/sqrt(fan_in)) or fanin (the authors' code: He-uniform weights, gain sqrt(2) before a ReLU)",
-        read=_name,
-    )
-    bonus: str = _f(
-        "plain",
-        "aced: what the critics' target adds for s': plain, alpha F(s') (the paper's eq. 8), or centred, "
-        "alpha (F(s') - T) with T the automatic alpha's target (about 0 a step once alpha is tuned)",
-        read=_name,
-    )
-    exploration_noise: float = _f(
-        0.1, "td3, ddpg: std of the Gaussian exploration noise on the actions, in units of half the action range"
-    )
-    target_policy_noise: float = _f(
-        0.2, "td3: std of the target policy smoothing noise, in units of half the action range"
-    )
-    target_noise_clip: float = _f(0.5, "td3: the smoothing noise is clipped to +-this, in the same units")
-    policy_delay: int = _f(2, "td3: the actor and the target networks move every this many critic updates")
-    steps: int = _f(200_000, "total environment steps")
-    seed: int = _f(0, "seed of the one random generator the run threads through everything")
-    learning_starts: int = _f(10_000, "uniform random actions (and no updates) before this step")
-    batch_size: int = _f(256, "minibatch size of each update")
-    hidden: tuple[int, ...] = _f((256, 256), "hidden layer widths of the actor and of each critic", read=_widths)
-    lr: float = _f(3e-4, "Adam learning rate of the actor, the critics and log alpha")
-    buffer_size: int = _f(1_000_000, "replay buffer capacity (transitions)")
-    gamma: float = _f(0.99, "discount factor")
-    tau: float = _f(0.005, "Polyak averaging rate of the target networks")
-    eval_every: int = _f(5_000, "evaluate every this many steps (0: never)")
-    eval_episodes: int = _f(10, "episodes per evaluation (deterministic policy)")
-    checkpoint_every: int = _f(
+    lr: float = setting(3e-4, "Adam learning rate of the actor, the critics and log alpha")
+    buffer_size: int = setting(1_000_000, "replay buffer capacity (transitions)")
+    gamma: float = setting(0.99, "discount factor")
+    tau: float = setting(0.005, "Polyak averaging rate of the target networks")
+    eval_every: int = setting(5_000, "evaluate every this many steps (0: never)")
+    eval_episodes: int = setting(10, "episodes per evaluation (deterministic policy)")
+    checkpoint_every: int = setting(
         50_000, "also save checkpoint.npz and buffer.npz every this many steps (0: only at evaluations and the end)"
     )
-    threads: int = _f(0, "BLAS threads (0: leave the library's default)")
-    tensorboard: bool = _f(
+    threads: int = setting(0, "BLAS threads (0: leave the library's default)")
+    tensorboard: bool = setting(
         False,
         "also write TensorBoard event files into the run folder's tb/: each evaluation, and the losses, alpha, F, "
         "the action std, the gradient ratios and steps/s every 250 updates (needs tensorboardX: the tensorboard extra)",
     )
 
-    @property
-    def q_samples(self) -> int:
-        """How many of the N samples per state the critics score."""
-        return self.n_q or self.n_samples
 
-    @property
-    def actor_options(self) -> dict:
-        """The architecture's own settings, for ``actors.make_actor``."""
-        return {"dm": {"atoms": self.atoms}, "gm": {"noise_dim": self.noise_dim}}.get(self.policy, {})
+LEADING = ("env", "algo")  # the run's settings before the algorithms' ones in TrainConfig
 
-    @property
-    def fixed_alpha(self) -> float | None:
-        """The fixed alpha, or None when it is tuned automatically."""
-        return None if self.alpha == "auto" else float(self.alpha)
+
+def _gathered_fields() -> list[tuple]:
+    """TrainConfig's fields, copied from where each is declared: ``LEADING`` of RunSettings, then every
+    algorithm's ``Settings`` in the order of ``agent.ALGORITHMS`` (a setting two algorithms share, as TD3's
+    and DDPG's ``exploration_noise``, once), then the rest of RunSettings."""
+    run = dataclasses.fields(RunSettings)
+    declared = {f.name: f for f in run if f.name in LEADING}
+    for algorithm in agent.ALGORITHMS.values():
+        for f in dataclasses.fields(algorithm.Settings):
+            seen = declared.setdefault(f.name, f)
+            if (seen.default, seen.metadata) != (f.default, f.metadata):
+                raise TypeError(f"the setting '{f.name}' of --algo {algorithm.name} is declared twice, differently")
+    for f in run:
+        if f.name in declared and f.name not in LEADING:
+            raise TypeError(f"the setting '{f.name}' is declared both by the run and by an algorithm")
+        declared.setdefault(f.name, f)
+    return [(f.name, f.type, field(default=f.default, metadata=f.metadata)) for f in declared.values()]
+
+
+class _TrainConfigMethods:
+    """What TrainConfig does besides holding its fields."""
+
+    def algorithm_settings(self):
+        """The settings of the run's algorithm (an ``ACEDSettings`` for aced, a ``TD3Settings`` for td3, ...)
+        from these fields, which ``agent.make_agent`` builds it from."""
+        return agent.algorithm_of(self).settings_of(self)
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)
@@ -198,6 +109,19 @@ class TrainConfig:
             raise ConfigError(f"not an object of settings but {json.dumps(d)[:40]}")
         known = {f.name for f in dataclasses.fields(cls)}
         return cls(**{k: stored_value(k, v) for k, v in stored_settings(d).items() if k in known})
+
+
+TrainConfig = dataclasses.make_dataclass(
+    "TrainConfig", _gathered_fields(), bases=(_TrainConfigMethods,), frozen=True, namespace={"__module__": __name__}
+)
+TrainConfig.__doc__ = """Every setting of a training run, flat: one field each, in the order of ``aced train --help``.
+
+``dataclasses.make_dataclass`` copies the fields from where each is declared (``_gathered_fields``): ``env``
+and ``algo`` of ``RunSettings``; ACED's (``policy`` ... ``bonus``) of ``agent.aced.ACEDSettings``; TD3's and
+DDPG's (``exploration_noise`` ... ``policy_delay``) of ``agent.deterministic.TD3Settings``; then the rest of
+``RunSettings`` (``steps`` ... ``tensorboard``). ``algorithm_settings()`` is the settings object of the run's
+algorithm; a sweep's variant is a ``dataclasses.replace`` of one, config.json its ``to_dict``.
+"""
 
 
 RENAMED = {"n": "n_samples"}  # old name -> new, for run folders and checkpoints written before
@@ -313,13 +237,12 @@ def cap_threads(threads: int) -> int:
 
 def validate(config: TrainConfig) -> None:
     """Refuse settings that cannot make a run, with one sentence each."""
-    from .. import agent
     from ..agent.base import MAX_COUNT
 
-    try:  # the policy, the samples, the regularizer and alpha: the agent layer's own settings
+    try:  # the algorithms' own settings, checked in agent/ and named here by their flags
         agent.check_settings(config)
     except agent.SettingsError as exc:
-        raise ConfigError(str(exc)) from None
+        raise ConfigError(exc.render(flag_of)) from None
     if config.seed < 0:
         raise ConfigError(f"--seed must be a non-negative integer, got {config.seed}")
     positive = {
@@ -363,8 +286,6 @@ def validate(config: TrainConfig) -> None:
 def other_algorithms_settings(config: TrainConfig) -> dict[str, list[str]]:
     """The settings that only other algorithms than ``config.algo`` read (``--phi`` for TD3), each
     with the names of those that read it; none for an unknown algorithm."""
-    from .. import agent
-
     mine = agent.ALGORITHMS.get(config.algo)
     if mine is None:
         return {}
@@ -384,15 +305,14 @@ def inert_settings(config: TrainConfig) -> dict[str, str]:
     ``aced sweep`` refuses one that a variant sets; reports read them as their defaults (``canonical``),
     so that they never split a variant.
     """
-    from .. import agent  # here: aced --help loads no network code
-
     inert = {}
     for name, owners in other_algorithms_settings(config).items():
         inert[name] = (
             f"{flag_of(name)} is a setting of --algo {' and '.join(owners)}; it means nothing with --algo {config.algo}"
         )
     if config.algo in agent.ALGORITHMS:
-        inert.update(agent.ALGORITHMS[config.algo].inert_settings(config))
+        why = agent.ALGORITHMS[config.algo].inert_settings(config.algorithm_settings())
+        inert.update({name: sentence.render(flag_of) for name, sentence in why.items()})
     if config.eval_every == 0:
         inert["eval_episodes"] = "--eval-episodes means nothing with --eval-every 0 (no evaluations)"
     return inert
