@@ -68,7 +68,7 @@ def train(
 
     Returns a ``TrainResult`` (``aced_cli.training.trainer``): ``run_dir``, ``steps``, ``episodes``,
     ``best_eval_return``, ``last_eval_return``, ``elapsed_s``, ``steps_per_s``,
-    ``learning_steps_per_s``, ``evaluations`` (the progress rows) and the trained ``agent`` and
+    ``learning_steps_per_s``, ``evaluations`` (the progress rows) and the trained ``algorithm`` and
     ``buffer``. The process-wide settings of ``aced train`` (BLAS threads, the allocator) stay the
     caller's: ``with aced_cli.training.runtime.process_settings(threads): train(...)`` applies them.
     See ``aced_cli.training.trainer.train``, the implementation.

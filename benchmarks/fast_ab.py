@@ -14,7 +14,7 @@ import time
 import numpy as np
 
 from aced_cli import fast, ged, nn
-from aced_cli.agent import make_agent
+from aced_cli.agent import make_algorithm
 from aced_cli.benchmark.bench import synthetic_batch
 from aced_cli.training.config import TrainConfig
 from aced_cli.training.runtime import flush_denormals, keep_freed_memory, set_blas_threads
@@ -51,7 +51,7 @@ def main(rounds: int) -> None:
     agents = {}
     for label, settings in CONFIGS.items():
         rng = np.random.default_rng(0)
-        agent = make_agent(TrainConfig(**settings), OBS_DIM, ACT_DIM, rng)
+        agent = make_algorithm(TrainConfig(**settings), OBS_DIM, ACT_DIM, rng)
         agents[label] = (agent, [synthetic_batch(rng, 256, OBS_DIM, ACT_DIM) for _ in range(4)], rng)
     times = {(c, v): [] for c in CONFIGS for v in variants}
     order = list(variants)

@@ -51,8 +51,9 @@ def make(package, settings: dict):
     rng = np.random.default_rng(0)
     config = config_mod.TrainConfig(**settings)
     agents = module(package, "agent")
-    if hasattr(agents, "make_agent"):  # the one place an algorithm is built from a TrainConfig
-        agent = agents.make_agent(config, 11, 3, rng)
+    make = getattr(agents, "make_algorithm", None) or getattr(agents, "make_agent", None)  # its older name
+    if make is not None:  # the one place an algorithm is built from a TrainConfig
+        agent = make(config, 11, 3, rng)
     else:  # the flat layout: ACED took the TrainConfig itself
         agent = agent_mod.Agent(config, 11, 3, rng)
     return agent, [bench.synthetic_batch(rng, 256, 11, 3) for _ in range(4)], rng

@@ -33,7 +33,7 @@ def std_reaching(target: float, phi, center: float, rng: np.random.Generator) ->
 
 def main(runs: list[str]) -> None:
     for run in map(Path, runs):
-        agent, meta = checkpoint.load_agent_checkpoint(run / "checkpoint.npz")
+        agent, meta = checkpoint.load_algorithm_checkpoint(run / "checkpoint.npz")
         buffer, _ = checkpoint.load_npz(run / "buffer.npz", kind="aced-buffer")
         rng = np.random.default_rng(0)
         obs = buffer["obs"][rng.choice(len(buffer["obs"]), min(500, len(buffer["obs"])), replace=False)]

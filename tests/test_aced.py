@@ -17,7 +17,7 @@ from helpers import assert_grads_close, fd_param_grads, numerical_grad
 
 from aced_cli import ged, nn
 from aced_cli.agent import actors
-from aced_cli.agent.aced import Agent
+from aced_cli.agent.aced import ACED
 from aced_cli.agent.base import SettingsError
 from aced_cli.agent.buffer import Batch
 from aced_cli.agent.regularizers import REGULARIZERS
@@ -31,12 +31,12 @@ ALPHA = 0.7
 # Helpers: ACED in float64, a batch, and references written out here
 
 
-def make_agent(seed=0, obs_dim=OBS_DIM, act_dim=ACT_DIM, **cfg) -> Agent:
+def make_aced(seed=0, obs_dim=OBS_DIM, act_dim=ACT_DIM, **cfg) -> ACED:
     """ACED built directly from its own settings and the shared sizes, those of a TrainConfig of ``cfg``."""
     cfg.setdefault("hidden", (6, 5))
     config = TrainConfig(**cfg)
     sizes = dict(hidden=config.hidden, lr=config.lr, gamma=config.gamma, tau=config.tau)
-    return Agent(config.algorithm_settings(), obs_dim, act_dim, np.random.default_rng(seed), np.float64, **sizes)
+    return ACED(config.algorithm_settings(), obs_dim, act_dim, np.random.default_rng(seed), np.float64, **sizes)
 
 
 def make_batch(seed=0, batch=4, obs_dim=OBS_DIM, act_dim=ACT_DIM, terminated=None, dtype=np.float64) -> Batch:
@@ -160,7 +160,7 @@ VALID = [(p, r) for p in actors.POLICIES for r in REGULARIZERS if r != "entropy"
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_critic_loss_and_grads_match_finite_differences(seed):
-    agent = make_agent(seed)
+    agent = make_aced(seed)
     batch = make_batch(seed + 10, batch=3)
     y = np.random.default_rng(seed + 20).normal(size=3)
     loss, grads, q = agent.critic_loss_and_grads(batch, y)
@@ -202,7 +202,7 @@ def actor_objective(agent, obs, n_samples, seed):
 
 @pytest.mark.parametrize("policy,reg", ACTOR_CASES)
 def test_actor_loss_and_grads_match_finite_differences(policy, reg):
-    agent = make_agent(1, policy=policy, reg=reg, n_samples=3)
+    agent = make_aced(1, policy=policy, reg=reg, n_samples=3)
     obs = np.random.default_rng(5).normal(size=(2, OBS_DIM))
     objective = lambda: actor_objective(agent, obs, 3, 42)  # noqa: E731
 
@@ -224,7 +224,7 @@ def test_actor_loss_and_grads_match_finite_differences(policy, reg):
 @pytest.mark.parametrize("policy,reg", [("dm", "ged"), ("sg", "entropy"), ("gm", "ged")])
 def test_n_q_scores_a_subset_of_the_samples(policy, reg):
     """--n-q 2 of N = 4: the critics see the first 2 samples, the regularizer all 4."""
-    agent = make_agent(4, policy=policy, reg=reg, n_samples=4, n_q=2)
+    agent = make_aced(4, policy=policy, reg=reg, n_samples=4, n_q=2)
     obs = np.random.default_rng(6).normal(size=(3, OBS_DIM))
     objective = lambda: actor_objective(agent, obs, 4, 9)  # noqa: E731
 
@@ -246,7 +246,7 @@ def test_n_q_scores_a_subset_of_the_samples(policy, reg):
 
 def test_actor_regularizer_gradient_is_weighted_by_alpha():
     """Only the alpha F^ part differs between two alphas: grads(a1) - grads(a2) is (a1 - a2) dF-part."""
-    agent = make_agent(2, policy="gm", reg="ged", n_samples=3)
+    agent = make_aced(2, policy="gm", reg="ged", n_samples=3)
     obs = np.random.default_rng(1).normal(size=(2, OBS_DIM))
     a_pi, cache = agent.actor.sample(agent.actor_params, obs, 3, np.random.default_rng(0))
     f = agent.regularizer.estimate(a_pi, cache)
@@ -267,7 +267,7 @@ def test_actor_regularizer_gradient_is_weighted_by_alpha():
 @pytest.mark.parametrize("policy,reg", [("dm", "ged"), ("gm", "gmd"), ("sg", "entropy"), ("nn", "none")])
 @pytest.mark.parametrize("alpha", [ALPHA, 0.0])
 def test_critic_target_stops_only_at_termination(policy, reg, alpha):
-    agent = make_agent(3, policy=policy, reg=reg, n_samples=3, gamma=0.9)
+    agent = make_aced(3, policy=policy, reg=reg, n_samples=3, gamma=0.9)
     # make the targets differ from the online critics, so using the wrong ones is seen
     noise = np.random.default_rng(8)
     for v in agent.qf_target_params.values():
@@ -292,7 +292,7 @@ def test_critic_target_stops_only_at_termination(policy, reg, alpha):
 def test_the_centred_bonus_subtracts_the_alpha_target_from_f_in_the_critics_target(policy, reg):
     """y = r + gamma (1 - terminated) (mean_i Qtarget_min(s', a'^i) + alpha (F(s') - T)), by hand."""
     n = 1 if reg == "entropy" else 3
-    agent = make_agent(3, policy=policy, reg=reg, n_samples=n, gamma=0.9, bonus="centred")
+    agent = make_aced(3, policy=policy, reg=reg, n_samples=n, gamma=0.9, bonus="centred")
     batch = make_batch(4, batch=5, terminated=[1, 0, 1, 0, 0])
     y = agent.critic_target(batch, ALPHA, np.random.default_rng(17))
     a_next, _ = agent.actor.sample(agent.actor_params, batch.next_obs, n, np.random.default_rng(17))
@@ -302,7 +302,7 @@ def test_the_centred_bonus_subtracts_the_alpha_target_from_f_in_the_critics_targ
     v_next = q_min_ref(agent.qf_target_params, batch.next_obs, a_next).mean(axis=0) + ALPHA * (f_next - T)
     expected = batch.rewards + 0.9 * (1.0 - batch.terminated) * v_next
     np.testing.assert_allclose(y, expected, rtol=1e-10, atol=1e-12)
-    plain = make_agent(3, policy=policy, reg=reg, n_samples=n, gamma=0.9)
+    plain = make_aced(3, policy=policy, reg=reg, n_samples=n, gamma=0.9)
     y_plain = plain.critic_target(batch, ALPHA, np.random.default_rng(17))
     shift = -0.9 * (1.0 - batch.terminated) * ALPHA * T  # T < 0: the centred target is higher where it bootstraps
     np.testing.assert_allclose(y - y_plain, shift, rtol=1e-9, atol=1e-12)
@@ -318,8 +318,8 @@ def test_the_centred_bonus_leaves_the_actors_gradient_and_alphas_step_as_they_we
         loss, grads = agent.actor_loss_and_grads(batch.obs, a_pi, cache, f_s, ALPHA)
         return loss, grads, agent.alpha_step(f_s.value), agent.log_alpha["log_alpha"].copy()
 
-    plain = steps_of(make_agent(5, n_samples=4))
-    centred = steps_of(make_agent(5, n_samples=4, bonus="centred"))
+    plain = steps_of(make_aced(5, n_samples=4))
+    centred = steps_of(make_aced(5, n_samples=4, bonus="centred"))
     assert plain[0] == centred[0] and plain[2] == centred[2] and plain[3] == centred[3]
     assert plain[3] != 0.0  # alpha did step
     for k, g in plain[1].items():
@@ -329,7 +329,7 @@ def test_the_centred_bonus_leaves_the_actors_gradient_and_alphas_step_as_they_we
 @pytest.mark.parametrize("settings", [dict(alpha="0.2"), dict(target_of="spread")])
 def test_the_centred_bonus_is_refused_without_the_target_it_subtracts(settings):
     with pytest.raises(SettingsError, match="^bonus centred .* needs alpha auto and target_of regularizer$"):
-        make_agent(0, bonus="centred", **settings)
+        make_aced(0, bonus="centred", **settings)
 
 
 @pytest.mark.parametrize("policy", actors.POLICIES)
@@ -337,7 +337,7 @@ def test_fanin_init_reaches_every_network_of_every_policy(policy):
     """Same seed, same uniforms: the authors' scheme widens each hidden layer's weights by sqrt(2) sqrt(3)
     and the output layer's by sqrt(3), in the actor (the noisy net's mean) and in both critics."""
     reg = "entropy" if policy in actors.DENSITY_POLICIES else "ged"
-    torch_, fanin = make_agent(2, policy=policy, reg=reg), make_agent(2, policy=policy, reg=reg, init="fanin")
+    torch_, fanin = make_aced(2, policy=policy, reg=reg), make_aced(2, policy=policy, reg=reg, init="fanin")
     prefix = "mu_" if policy == "nn" else ""
     for params_of in (lambda a: a.actor_params, lambda a: a.qf_params):
         t, f = params_of(torch_), params_of(fanin)
@@ -352,7 +352,7 @@ def test_td3_and_ddpg_keep_pytorchs_init_whatever_init_says():
 
     for algo in ("td3", "ddpg"):
         built = [
-            agents.make_agent(
+            agents.make_algorithm(
                 TrainConfig(algo=algo, hidden=(6, 5), init=init), OBS_DIM, ACT_DIM, np.random.default_rng(0), np.float64
             )
             for init in ("torch", "fanin")
@@ -367,7 +367,7 @@ def test_td3_and_ddpg_keep_pytorchs_init_whatever_init_says():
 
 @pytest.mark.parametrize("policy,reg", VALID)
 def test_update_runs_for_every_valid_combination(policy, reg):
-    agent = make_agent(0, policy=policy, reg=reg)
+    agent = make_aced(0, policy=policy, reg=reg)
     batch = make_batch(1, batch=6, dtype=np.float32)  # what the replay buffer hands out
     before_actor = {k: v.copy() for k, v in agent.actor_params.items()}
     before_q = {k: v.copy() for k, v in agent.qf_params.items()}
@@ -384,7 +384,7 @@ def test_update_runs_for_every_valid_combination(policy, reg):
 
 
 def test_fixed_alpha_never_moves_log_alpha():
-    agent = make_agent(0, alpha="0.3")
+    agent = make_aced(0, alpha="0.3")
     assert agent.alpha_target is None
     batch = make_batch(1, batch=6)
     rng = np.random.default_rng(0)
@@ -398,7 +398,7 @@ def test_fixed_alpha_never_moves_log_alpha():
 
 @pytest.mark.parametrize("alpha", ["auto", "0.5"])
 def test_reg_none_has_alpha_zero(alpha):
-    agent = make_agent(0, reg="none", alpha=alpha)
+    agent = make_aced(0, reg="none", alpha=alpha)
     batch = make_batch(1, batch=6)
     rng = np.random.default_rng(0)
     for _ in range(3):
@@ -417,7 +417,7 @@ def test_reg_none_has_alpha_zero(alpha):
     ],
 )
 def test_automatic_alpha_moves_towards_the_target(policy, reg, target_std, direction):
-    agent = make_agent(0, policy=policy, reg=reg, target_std=target_std, n_samples=3, lr=1e-3)
+    agent = make_aced(0, policy=policy, reg=reg, target_std=target_std, n_samples=3, lr=1e-3)
     assert agent.alpha_target == pytest.approx(ged.target_value(agent.options.phi, ACT_DIM, target_std, reg=reg))
     batch = make_batch(1, batch=6)
     params_before = {k: v.copy() for k, v in agent.actor_params.items()}
@@ -444,7 +444,7 @@ def test_automatic_alpha_moves_towards_the_target(policy, reg, target_std, direc
 
 
 def test_automatic_alpha_follows_an_explicit_target():
-    agent = make_agent(0, reg="ged")
+    agent = make_aced(0, reg="ged")
     batch = make_batch(1, batch=6)
     agent.alpha_target = 10.0  # far above any F (F <= 0 in expectation): alpha must grow
     agent.update(batch, np.random.default_rng(0))
@@ -456,13 +456,13 @@ def test_automatic_alpha_follows_an_explicit_target():
 
 
 def test_entropy_target_is_minus_action_dim():
-    agent = make_agent(0, policy="sg", reg="entropy")
+    agent = make_aced(0, policy="sg", reg="entropy")
     assert agent.alpha_target == -ACT_DIM
 
 
 def test_polyak_after_one_update():
     tau = 0.25
-    agent = make_agent(0, tau=tau)
+    agent = make_aced(0, tau=tau)
     noise = np.random.default_rng(3)
     for v in agent.qf_target_params.values():
         v += 0.1 * noise.normal(size=v.shape)
@@ -476,7 +476,7 @@ def test_polyak_after_one_update():
 
 
 def test_many_updates_reduce_the_critic_loss():
-    agent = make_agent(1, hidden=(32, 32), lr=1e-3, gamma=0.9)
+    agent = make_aced(1, hidden=(32, 32), lr=1e-3, gamma=0.9)
     batch = make_batch(2, batch=8)
     rng = np.random.default_rng(3)
     losses = [agent.update(batch, rng)["q_loss"] for _ in range(300)]
@@ -489,7 +489,7 @@ def test_many_updates_reduce_the_critic_loss():
 
 
 def test_load_state_dict_weights_only_loads_the_actor():
-    a, b = make_agent(0), make_agent(1)
+    a, b = make_aced(0), make_aced(1)
     b_qf = {k: v.copy() for k, v in b.qf_params.items()}
     b.load_state_dict(a.state_dict(), weights_only=True)
     for k in a.actor_params:
@@ -500,7 +500,7 @@ def test_load_state_dict_weights_only_loads_the_actor():
 
 @pytest.mark.parametrize("key", ["actor/W0", "qf/b1", "qf_target/W2", "actor_opt/m/W1"])
 def test_load_state_dict_rejects_a_wrong_shape(key):
-    a, b = make_agent(0), make_agent(1)
+    a, b = make_aced(0), make_aced(1)
     state = {k: np.array(v) for k, v in a.state_dict().items()}
     assert key in state
     state[key] = np.zeros(state[key].shape + (2,))
@@ -509,11 +509,11 @@ def test_load_state_dict_rejects_a_wrong_shape(key):
 
 
 def test_load_state_dict_rejects_other_networks():
-    a = make_agent(0, hidden=(6, 5))
-    b = make_agent(1, hidden=(6, 5, 4))  # one more layer: other array names
+    a = make_aced(0, hidden=(6, 5))
+    b = make_aced(1, hidden=(6, 5, 4))  # one more layer: other array names
     with pytest.raises(ValueError):
         b.load_state_dict(a.state_dict())
-    c = make_agent(1, policy="sg")
+    c = make_aced(1, policy="sg")
     with pytest.raises(ValueError):
         c.load_state_dict(a.state_dict())
 
@@ -523,8 +523,8 @@ def test_load_state_dict_rejects_other_networks():
 
 
 def test_joint_makes_the_agent_use_the_joint_regularizer_and_its_target():
-    agent = make_agent(0, joint=True, joint_samples=5, n_samples=3)
-    per_dim = make_agent(0, n_samples=3)
+    agent = make_aced(0, joint=True, joint_samples=5, n_samples=3)
+    per_dim = make_aced(0, n_samples=3)
     a = np.random.default_rng(1).uniform(-0.9, 0.9, size=(3, 4, ACT_DIM))
     values, grads, _ = agent.regularizer.estimate(a, None, rng=np.random.default_rng(7))
     ref_v, ref_g = ged.regularizer_value_and_grad(
@@ -536,7 +536,7 @@ def test_joint_makes_the_agent_use_the_joint_regularizer_and_its_target():
     assert agent.alpha_target == ged.joint_target_value("power-0.25", ACT_DIM, 0.09) != per_dim.alpha_target
     # an update draws the Monte Carlo uniforms from the run's Generator: same seed, same update
     batch = make_batch(2, batch=5, dtype=np.float32)
-    twin = make_agent(0, joint=True, joint_samples=5, n_samples=3)
+    twin = make_aced(0, joint=True, joint_samples=5, n_samples=3)
     m1, m2 = agent.update(batch, np.random.default_rng(3)), twin.update(batch, np.random.default_rng(3))
     assert m1 == m2 and math.isfinite(m1["actor_loss"])
 
@@ -545,18 +545,18 @@ def test_the_joint_target_is_the_per_dimension_one_in_one_dimension():
     for reg in ("ged", "internal", "gmd"):
         for phi in ("power-0.25", "log", "power-0.5"):
             assert ged.joint_target_value(phi, 1, reg=reg) == pytest.approx(ged.target_value(phi, 1, reg=reg), abs=2e-3)
-    assert make_agent(0, reg="gmd", joint=True).alpha_target == ged.joint_target_value("power-0.5", ACT_DIM, reg="gmd")
+    assert make_aced(0, reg="gmd", joint=True).alpha_target == ged.joint_target_value("power-0.5", ACT_DIM, reg="gmd")
 
 
 def test_atoms_and_noise_dim_reach_the_actor():
-    dm = make_agent(0, policy="dm", atoms=4)
+    dm = make_aced(0, policy="dm", atoms=4)
     assert dm.actor.atoms == 4 and dm.actor_params["W2"].shape == (5, ACT_DIM * 4)
-    gm = make_agent(0, policy="gm", noise_dim=7)
+    gm = make_aced(0, policy="gm", noise_dim=7)
     assert gm.actor.z_dim == 7 and gm.actor_params["W0"].shape == (OBS_DIM + 7, 6)
 
 
 def test_action_grad_ratio_is_the_regularizers_pull_over_the_critics_by_finite_differences():
-    agent = make_agent(3, n_samples=2)
+    agent = make_aced(3, n_samples=2)
     obs = np.random.default_rng(8).normal(size=(3, OBS_DIM))
     a_pi, cache = agent.actor.sample(agent.actor_params, obs, 2, np.random.default_rng(4))
     f = agent.regularizer.estimate(a_pi, cache)
@@ -571,13 +571,13 @@ def test_action_grad_ratio_is_the_regularizers_pull_over_the_critics_by_finite_d
     batch = make_batch(1, batch=6, dtype=np.float32)
     assert agent.update(batch, np.random.default_rng(0), diagnostics=True)["action_grad_ratio"] > 0
     assert "action_grad_ratio" not in agent.update(batch, np.random.default_rng(0))  # only when asked
-    sac = make_agent(0, policy="sg", reg="entropy")
+    sac = make_aced(0, policy="sg", reg="entropy")
     assert "action_grad_ratio" not in sac.update(batch, np.random.default_rng(0), diagnostics=True)
 
 
 @pytest.mark.parametrize("policy,reg", [("dm", "ged"), ("sg", "entropy"), ("nf", "ged")])
 def test_param_grad_ratio_splits_the_actor_gradient_into_its_critic_and_regularizer_parts(policy, reg):
-    agent = make_agent(2, policy=policy, reg=reg, n_samples=3)
+    agent = make_aced(2, policy=policy, reg=reg, n_samples=3)
     obs = np.random.default_rng(6).normal(size=(2, OBS_DIM))
 
     def sample():
@@ -599,14 +599,14 @@ def test_param_grad_ratio_splits_the_actor_gradient_into_its_critic_and_regulari
 
 
 def test_target_of_spread_holds_the_pair_term_which_stays_put_where_f_drops_towards_the_bounds():
-    agent = make_agent(0, target_of="spread", n_samples=3)
+    agent = make_aced(0, target_of="spread", n_samples=3)
     assert agent.alpha_target == ged.target_value("power-0.25", ACT_DIM, 0.09, reg="internal")
     # the held value is the pair term of F^ on the update's samples; by default F^ itself
     a = np.random.default_rng(3).uniform(-0.5, 0.5, size=(3, 4, ACT_DIM))
     f_s = agent.regularizer.estimate(a, None).value
     pair = ged.internal_energy_value_and_grad(a, "power-0.25", need_grad=False)[0]
     np.testing.assert_allclose(agent.regularizer.held_value(a, f_s), pair, rtol=1e-6)
-    assert make_agent(0, n_samples=3).regularizer.held_value(a, f_s) is f_s
+    assert make_aced(0, n_samples=3).regularizer.held_value(a, f_s) is f_s
     # why: the same narrow law (action std 0.05) at 0 and at 0.8: F^ drops, the pair term stays
     z = np.random.default_rng(4).standard_normal((64, 500, 1))
     at = {c: np.clip(c + 0.05 * z, -1, 1) for c in (0.0, 0.8)}
@@ -615,7 +615,7 @@ def test_target_of_spread_holds_the_pair_term_which_stays_put_where_f_drops_towa
     assert f[0.8] < f[0.0] - 0.3 and p[0.8] == pytest.approx(p[0.0], rel=0.01)
     # alpha falls when the samples are more spread than the target law, and rises when less
     for width, direction in ((0.9, -1), (0.01, 1)):
-        agent = make_agent(0, target_of="spread", n_samples=3, lr=1e-2)
+        agent = make_aced(0, target_of="spread", n_samples=3, lr=1e-2)
         wide = np.random.default_rng(5).uniform(-width, width, size=(3, 8, ACT_DIM))
         before = agent.alpha
         agent.alpha_step(agent.regularizer.held_value(wide, agent.regularizer.estimate(wide, None).value))
@@ -633,7 +633,7 @@ def test_target_of_spread_is_refused_where_it_means_nothing(settings):
 
 
 def test_action_std_is_the_spread_of_the_policy_and_leaves_the_runs_stream_alone():
-    agent = make_agent(0, policy="sg", reg="entropy", n_samples=1)
+    agent = make_aced(0, policy="sg", reg="entropy", n_samples=1)
     obs = np.random.default_rng(2).normal(size=(40, OBS_DIM))
     a = agent.actor.sample(agent.actor_params, obs, 16, np.random.default_rng(0))[0]
     assert agent.action_std(obs) == pytest.approx(float(np.median(a.std(axis=0, ddof=1))))
@@ -644,8 +644,8 @@ def test_action_std_is_the_spread_of_the_policy_and_leaves_the_runs_stream_alone
     # an update with diagnostics reports it, and draws from the run's Generator as one without
     batch = make_batch(1, batch=6)
     r1, r2 = np.random.default_rng(9), np.random.default_rng(9)
-    assert make_agent(0).update(batch, r1, diagnostics=True)["action_std"] > 0
-    make_agent(0).update(batch, r2)
+    assert make_aced(0).update(batch, r1, diagnostics=True)["action_std"] > 0
+    make_aced(0).update(batch, r2)
     assert r1.bit_generator.state == r2.bit_generator.state
 
 
@@ -663,7 +663,7 @@ def test_an_unknown_algorithm_is_one_sentence():
 
 
 def test_progress_logs_the_current_alpha_and_the_declared_columns():
-    sac = make_agent(0, policy="sg", reg="entropy")
+    sac = make_aced(0, policy="sg", reg="entropy")
     assert sac.progress({}) == dict.fromkeys((*sac.logged, *sac.diagnostics))
     metrics = sac.update(make_batch(1, batch=6), np.random.default_rng(0), diagnostics=True)
     row = sac.progress(metrics)
@@ -673,11 +673,11 @@ def test_progress_logs_the_current_alpha_and_the_declared_columns():
     assert row["regularizer"] == metrics["regularizer"] and row["action_grad_ratio"] is None
     assert set(sac.shown) <= set(sac.logged)
     assert sac.facts() == {"alpha_target": -ACT_DIM}
-    assert make_agent(0, alpha="0.2").facts() == {"alpha_target": None}
+    assert make_aced(0, alpha="0.2").facts() == {"alpha_target": None}
 
 
 def test_the_state_dict_keeps_the_names_and_order_of_older_checkpoints():
-    names = list(make_agent(0, hidden=(4,)).state_dict())
+    names = list(make_aced(0, hidden=(4,)).state_dict())
     layers = ["W0", "b0", "W1", "b1"]
     adam = lambda prefix: [f"{prefix}/t", *(f"{prefix}/{m}/{k}" for m in "mv" for k in layers)]  # noqa: E731
     assert names == [
@@ -694,7 +694,7 @@ def test_the_state_dict_keeps_the_names_and_order_of_older_checkpoints():
 
 
 def test_a_wrong_log_alpha_is_refused_before_anything_is_overwritten():
-    a, b = make_agent(0), make_agent(1)
+    a, b = make_aced(0), make_aced(1)
     state = {k: np.array(v) for k, v in a.state_dict().items()}
     state["log_alpha"] = np.zeros(2)
     before = {k: v.copy() for k, v in b.state_dict().items()}
@@ -715,7 +715,7 @@ def test_the_critics_draw_after_the_actor_as_the_agent_always_did():
     actor = actors.make_actor("dm", OBS_DIM, ACT_DIM, (6, 5), np.float64)
     actor.init(rng)
     expected = nn.init_mlp(rng, (OBS_DIM + ACT_DIM, 6, 5, 1), ensemble=2, dtype=np.float64)
-    agent = make_agent(4)
+    agent = make_aced(4)
     for k, v in expected.items():
         np.testing.assert_array_equal(agent.critics.params[k], v)
         np.testing.assert_array_equal(agent.critics.target_params[k], v)

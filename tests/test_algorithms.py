@@ -20,7 +20,7 @@ import pytest
 from helpers import assert_bit_identical, run
 
 import aced_cli
-from aced_cli.agent import ALGORITHMS, algorithm_class, algorithm_of, make_agent
+from aced_cli.agent import ALGORITHMS, algorithm_class, algorithm_of, make_algorithm
 from aced_cli.agent.actors import POLICIES
 from aced_cli.agent.buffer import Batch
 from aced_cli.training.checkpoint import load_npz
@@ -61,7 +61,7 @@ def test_the_cases_cover_every_algorithm_and_every_policy():
 
 
 def build(settings: dict, seed: int = 0):
-    return make_agent(TrainConfig(**TINY, **settings), OBS_DIM, ACT_DIM, np.random.default_rng(seed))
+    return make_algorithm(TrainConfig(**TINY, **settings), OBS_DIM, ACT_DIM, np.random.default_rng(seed))
 
 
 def make_batch(seed: int = 1, size: int = 32) -> Batch:
@@ -251,7 +251,7 @@ def test_a_short_runs_checkpoint_is_evaluated_by_aced_eval_and_loaded_by_load_po
     np.testing.assert_array_equal(actions, aced_cli.load_policy(checkpoint)(obs))
     assert policy(obs[0]).shape == (1,)
     # the run's own policy, deterministic, in the agent's units
-    np.testing.assert_array_equal(policy.normalized(obs), result.agent.act(obs, deterministic=True))
+    np.testing.assert_array_equal(policy.normalized(obs), result.algorithm.act(obs, deterministic=True))
     sampled = aced_cli.load_policy(checkpoint, deterministic=False, seed=4)(obs)
     assert np.all((space.low <= sampled) & (sampled <= space.high)) and not np.array_equal(sampled, actions)
     np.testing.assert_array_equal(sampled, aced_cli.load_policy(checkpoint, deterministic=False, seed=4)(obs))

@@ -18,7 +18,7 @@ from test_report import write_run
 
 import aced_cli
 from aced_cli import bandit as bandit_module
-from aced_cli.agent import make_agent
+from aced_cli.agent import make_algorithm
 from aced_cli.benchmark.bench import synthetic_batch
 from aced_cli.cli import main
 from aced_cli.runs.variants import PRESETS, label
@@ -205,7 +205,7 @@ def test_the_update_estimate_is_near_what_one_update_takes(overrides, batch):
     data = synthetic_batch(rng, batch, 11, 3)
     tracemalloc.start()
     try:
-        agent = make_agent(config, 11, 3, rng)
+        agent = make_algorithm(config, 11, 3, rng)
         agent.update(data, rng)
         peak = tracemalloc.get_traced_memory()[1]
     finally:
@@ -299,7 +299,7 @@ INERT = [
 
 def _after_one_update(config: TrainConfig) -> dict:
     rng = np.random.default_rng(3)
-    agent = make_agent(config, 3, 2, rng)
+    agent = make_algorithm(config, 3, 2, rng)
     agent.update(synthetic_batch(rng, config.batch_size, 3, 2), rng)
     return {**agent.state_dict(), "alpha": np.array(agent.alpha)}
 
@@ -431,7 +431,7 @@ def test_a_checkpoint_with_weights_of_another_dtype_is_refused_naming_the_array(
     code, _, err = run(capsys, "train", "--resume", folder, "--steps", meta["step"] + 10, "--quiet")
     assert_one_sentence(code, err, f"'qf/W1' holds {np.dtype(dtype)} values, expected float32")
     with pytest.raises(CheckpointError, match="'qf/W1' holds"):
-        aced_cli.training.checkpoint.load_agent_checkpoint(folder / "checkpoint.npz")
+        aced_cli.training.checkpoint.load_algorithm_checkpoint(folder / "checkpoint.npz")
 
 
 @pytest.mark.parametrize("name, dtype", [("obs", np.float64), ("rewards", np.int8), ("terminated", np.bool_)])

@@ -67,7 +67,7 @@ def test_a_trainers_state_loaded_into_a_fresh_trainer_continues_as_the_trainer_w
     assert saved["step"] == 400 and saved["episodes"] == 2 and saved["n_evaluations"] == 2
     b = trainer("b")
     assert b.state_dict() != saved
-    b.agent.load_state_dict(a.agent.state_dict())
+    b.algorithm.load_state_dict(a.algorithm.state_dict())
     b.buffer.load_state_dict(a.buffer.state_dict())
     b.load_state_dict(saved)
     assert b.state_dict() == saved

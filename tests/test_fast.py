@@ -167,7 +167,7 @@ def test_whole_updates_are_bit_identical_with_and_without_the_fast_loops(calls, 
     states = []
     for on in (True, False):
         with fast.use(on):
-            agent, batches, rng = bench.agent_and_batches(config, 11, 3)
+            agent, batches, rng = bench.algorithm_and_batches(config, 11, 3)
             for i in range(8):
                 agent.update(batches[i % 4], rng)
         states.append(agent.state_dict())
@@ -249,7 +249,7 @@ def test_without_numba_everything_runs_on_numpy(monkeypatch):
     monkeypatch.setattr(fast, "_loaded", None)
     with fast.use(True):
         assert fast.get() is None and fast.backend() == "numpy" and not fast.available()
-        agent, batches, rng = bench.agent_and_batches(TrainConfig(hidden=(8, 8), batch_size=16), 3, 1)
+        agent, batches, rng = bench.algorithm_and_batches(TrainConfig(hidden=(8, 8), batch_size=16), 3, 1)
         metrics = agent.update(batches[0], rng)
     assert np.isfinite(metrics["q_loss"])
 

@@ -41,7 +41,7 @@ OBS_DIM, ACT_DIM = 3, 2
 
 def make(algo="td3", seed=0, **cfg):
     cfg.setdefault("hidden", (6, 5))
-    built = agents.make_agent(
+    built = agents.make_algorithm(
         TrainConfig(algo=algo, **cfg), OBS_DIM, ACT_DIM, np.random.default_rng(seed), dtype=np.float64
     )
     assert type(built) is agents.ALGORITHMS[algo]
@@ -297,7 +297,7 @@ def test_exploration_is_the_clipped_gaussian_around_mu_and_deterministic_is_mu(a
 
 def test_exploration_in_float32_draws_the_actors_noise():
     """The training loop's dtype: the same formula with the float32 draws of ``standard_normal``."""
-    td3 = agents.make_agent(TrainConfig(algo="td3", hidden=(6, 5)), OBS_DIM, ACT_DIM, np.random.default_rng(0))
+    td3 = agents.make_algorithm(TrainConfig(algo="td3", hidden=(6, 5)), OBS_DIM, ACT_DIM, np.random.default_rng(0))
     obs = np.random.default_rng(7).normal(size=(16, OBS_DIM)).astype(np.float32)
     mu = td3.act(obs, deterministic=True)
     assert mu.dtype == np.float32
@@ -464,7 +464,7 @@ def test_the_td3_and_ddpg_presets_are_their_algorithms_and_label_as_such():
 def _after_two_updates(config):
     """The state after two updates on fixed batches from one seed: what an inert setting must leave alone."""
     rng = np.random.default_rng(3)
-    algorithm = agents.make_agent(config, OBS_DIM, ACT_DIM, rng)
+    algorithm = agents.make_algorithm(config, OBS_DIM, ACT_DIM, rng)
     for seed in (1, 2):
         b = make_batch(seed, batch=16)
         algorithm.update(Batch(*(np.asarray(x, dtype=np.float32) for x in b)), rng)

@@ -93,7 +93,7 @@ def test_run_folder_checkpoints_and_policy(tmp_path):
         assert all(data[k].dtype != object for k in data.files)
     arrays, meta = load_npz(out / "checkpoint.npz")
     assert meta["step"] == 400 and meta["spaces"]["act_dim"] == 1
-    np.testing.assert_array_equal(arrays["actor/W0"], result.agent.actor_params["W0"])
+    np.testing.assert_array_equal(arrays["actor/W0"], result.algorithm.actor_params["W0"])
     # the policy: env units, single and batched, deterministic = the agent's mode
     policy = aced_cli.load_policy(out / "checkpoint.npz")
     obs = np.array([[1.0, 0.0, 0.5], [0.0, 1.0, -2.0]])
@@ -102,7 +102,7 @@ def test_run_folder_checkpoints_and_policy(tmp_path):
     # the same call twice is exact; one row against the same row in a batch is equal to float32 rounding
     np.testing.assert_array_equal(policy(obs[0]), policy(obs[0]))
     assert_float32_close(policy(obs[0]), batch_action[0])
-    assert_float32_close(batch_action, 2.0 * result.agent.act(obs, deterministic=True))  # (a + 1) * 2 - 2 = 2a
+    assert_float32_close(batch_action, 2.0 * result.algorithm.act(obs, deterministic=True))  # (a + 1) * 2 - 2 = 2a
     with pytest.raises(ValueError, match="observations of shape"):
         policy(np.zeros(4))
 

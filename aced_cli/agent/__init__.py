@@ -1,6 +1,6 @@
 """The agent layer: the algorithms (``base.Algorithm``), their actors, critics, regularizers and replay buffer.
 
-``make_agent`` is the one place an algorithm is built from a TrainConfig, ``check_settings`` the one
+``make_algorithm`` is the one place an algorithm is built from a TrainConfig, ``check_settings`` the one
 place its settings are checked. A new algorithm is one class implementing ``base.Algorithm``, with its
 settings as a frozen dataclass beside it (its ``Settings``), and one entry in ``ALGORITHMS``. Nothing
 here imports the layers above (training, runs, sweeps, results, benchmark, cli): a TrainConfig comes in
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .aced import ACED, ACEDSettings, Agent  # Agent: ACED's older name, which scripts import
+from .aced import ACED, ACEDSettings
 from .base import Algorithm, SettingsError
 from .deterministic import DDPG, TD3, DeterministicSettings, TD3Settings
 
@@ -42,7 +42,7 @@ def check_settings(config) -> None:
         other.check_values(other.settings_of(config))
 
 
-def make_agent(config, obs_dim: int, act_dim: int, rng: np.random.Generator, dtype=np.float32) -> Algorithm:
+def make_algorithm(config, obs_dim: int, act_dim: int, rng: np.random.Generator, dtype=np.float32) -> Algorithm:
     """The algorithm of a TrainConfig for observations of ``obs_dim`` and actions of ``act_dim``
     dimensions, its networks drawn from ``rng``: its own settings, and the sizes every algorithm shares."""
     cls = algorithm_of(config)
@@ -67,11 +67,10 @@ __all__ = [
     "ACEDSettings",
     "DeterministicSettings",
     "TD3Settings",
-    "Agent",
     "Algorithm",
     "SettingsError",
     "algorithm_class",
     "algorithm_of",
     "check_settings",
-    "make_agent",
+    "make_algorithm",
 ]

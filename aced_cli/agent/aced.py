@@ -104,7 +104,7 @@ class ACEDSettings:
 
 
 class ACED(Algorithm):
-    """ACED (and SAC) from its ``ACEDSettings``; ``Agent`` is the same class under its older name."""
+    """ACED (and SAC) from its ``ACEDSettings``."""
 
     name = "aced"
     Settings = ACEDSettings
@@ -492,9 +492,6 @@ class ACED(Algorithm):
 
     def scalars(self) -> dict[str, np.ndarray]:
         return {"log_alpha": self.log_alpha["log_alpha"]}
-
-
-Agent = ACED  # the name tests, scripts and older code import
 
 
 def _norm(grads: dict[str, np.ndarray]) -> float:

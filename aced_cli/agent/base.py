@@ -1,6 +1,6 @@
 """What the training loop knows of an algorithm: the one interface every algorithm of ``agent/`` implements.
 
-The loop (``training/trainer.py``) builds an algorithm with ``agent.make_agent``, asks it for
+The loop (``training/trainer.py``) builds an algorithm with ``agent.make_algorithm``, asks it for
 actions, feeds it minibatches, logs the columns it declares, saves what ``state_dict`` gives, and
 knows nothing else of its inside: a new algorithm is one new class here, registered in
 ``agent/__init__.py``.
@@ -51,7 +51,7 @@ class Algorithm(ABC):
     """An off-policy actor-critic: its networks, their optimizers, and one update from a minibatch.
 
     Built as ``cls(settings, obs_dim, act_dim, rng, dtype, hidden=..., lr=..., gamma=..., tau=...)``:
-    its own settings (a ``Settings``), then the sizes every algorithm shares (``agent.make_agent``
+    its own settings (a ``Settings``), then the sizes every algorithm shares (``agent.make_algorithm``
     builds one from a TrainConfig so). ``actor`` and ``actor_params`` are the policy
     (``agent/actors.py``), which a checkpoint's ``load_policy`` takes out on its own.
     """
@@ -80,7 +80,7 @@ class Algorithm(ABC):
     @classmethod
     def settings_of(cls, config):
         """Its ``Settings`` read from a config holding every algorithm's (a TrainConfig, or any object
-        with those attributes): ``agent.make_agent`` splits a TrainConfig so."""
+        with those attributes): ``agent.make_algorithm`` splits a TrainConfig so."""
         return cls.Settings(**{name: getattr(config, name) for name in cls.settings})
 
     @classmethod

@@ -16,7 +16,7 @@ from dataclasses import replace
 import numpy as np
 
 from .. import fast
-from ..agent import make_agent
+from ..agent import make_algorithm
 from ..agent.buffer import Batch
 from ..training.config import TrainConfig
 from ..training.memory import check_update_memory
@@ -60,10 +60,10 @@ def synthetic_batch(rng: np.random.Generator, batch: int, obs_dim: int, act_dim:
     )
 
 
-def agent_and_batches(config: TrainConfig, obs_dim: int, act_dim: int, seed: int = 0):
+def algorithm_and_batches(config: TrainConfig, obs_dim: int, act_dim: int, seed: int = 0):
     """An agent of ``config`` with four synthetic minibatches and the Generator that drew them."""
     rng = np.random.default_rng(seed)
-    agent = make_agent(config, obs_dim, act_dim, rng)
+    agent = make_algorithm(config, obs_dim, act_dim, rng)
     batches = [synthetic_batch(rng, config.batch_size, obs_dim, act_dim) for _ in range(4)]
     return agent, batches, rng
 
@@ -82,7 +82,7 @@ def update_rates(
     falls on all of them alike and the ratios between them stay meaningful. The
     labels in ``numpy_only`` run with the fast loops (``aced_cli/fast.py``) switched off.
     """
-    setups = {label: agent_and_batches(config, obs_dim, act_dim) for label, config in configs.items()}
+    setups = {label: algorithm_and_batches(config, obs_dim, act_dim) for label, config in configs.items()}
     fused = {label: fast.enabled() and label not in numpy_only for label in configs}
     for label, (agent, batches, rng) in setups.items():
         with fast.use(fused[label]):
@@ -123,7 +123,7 @@ class _Traced(np.ndarray):
 
 def trace_matmuls(config: TrainConfig, obs_dim: int, act_dim: int) -> list[tuple]:
     """The matmuls of one update, in order: (shape_a, shape_b, dtype, a_contiguous, b_contiguous)."""
-    agent, batches, rng = agent_and_batches(config, obs_dim, act_dim)
+    agent, batches, rng = algorithm_and_batches(config, obs_dim, act_dim)
     agent.update(batches[0], rng)
     for params in (agent.actor_params, agent.qf_params, agent.qf_target_params):
         for k in params:

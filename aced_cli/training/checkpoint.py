@@ -152,17 +152,17 @@ def checkpoint_config(path: str | Path, meta: dict):
     return config
 
 
-def load_agent_checkpoint(path: str | Path, weights_only: bool = False):
+def load_algorithm_checkpoint(path: str | Path, weights_only: bool = False):
     """(agent, meta) rebuilt from a checkpoint, every array's shape and dtype checked against its config."""
     import numpy as np
 
-    from ..agent import make_agent
+    from ..agent import make_algorithm
 
     arrays, meta = load_npz(path)
     config = checkpoint_config(path, meta)
     try:
         spaces = meta["spaces"]
-        agent = make_agent(config, spaces["obs_dim"], spaces["act_dim"], np.random.default_rng(0))
+        agent = make_algorithm(config, spaces["obs_dim"], spaces["act_dim"], np.random.default_rng(0))
         agent.load_state_dict(arrays, weights_only=weights_only)
     except (KeyError, TypeError, ValueError) as exc:
         raise CheckpointError(f"{path} does not match its own metadata: {exc}") from None
@@ -213,5 +213,5 @@ class Policy:
 
 def load_policy(path: str | Path, deterministic: bool = True, seed: int = 0) -> Policy:
     """The policy of a checkpoint (``checkpoint.npz`` or ``best.npz`` of a run)."""
-    agent, meta = load_agent_checkpoint(path, weights_only=True)
+    agent, meta = load_algorithm_checkpoint(path, weights_only=True)
     return Policy(agent.actor, agent.actor_params, meta["spaces"], meta, deterministic, seed)

@@ -87,7 +87,7 @@ class _TrainConfigMethods:
 
     def algorithm_settings(self):
         """The settings of the run's algorithm (an ``ACEDSettings`` for aced, a ``TD3Settings`` for td3, ...)
-        from these fields, which ``agent.make_agent`` builds it from."""
+        from these fields, which ``agent.make_algorithm`` builds it from."""
         return agent.algorithm_of(self).settings_of(self)
 
     def to_dict(self) -> dict:

@@ -60,7 +60,7 @@ def restore(
             f"the checkpoint has {meta['spaces']}"
         )
     try:
-        trainer.agent.load_state_dict(arrays)
+        trainer.algorithm.load_state_dict(arrays)
     except (ValueError, KeyError) as exc:
         raise RunError(f"--resume {run_dir}: its checkpoint.npz does not match its own metadata: {exc}") from None
     try:

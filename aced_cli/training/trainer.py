@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import fast
-from ..agent import make_agent
+from ..agent import make_algorithm
 from ..agent.base import Algorithm
 from ..agent.buffer import ReplayBuffer
 from ..files import sync_folder
@@ -65,7 +65,7 @@ class TrainResult:
     steps_per_s: float
     evaluations: list[dict] = field(default_factory=list)
     learning_steps_per_s: float | None = None  # the rate after the warm-up, updates included
-    agent: Algorithm | None = field(default=None, repr=False)  # the trained agent, to keep using from Python
+    algorithm: Algorithm | None = field(default=None, repr=False)  # the trained algorithm, to keep using from Python
     buffer: ReplayBuffer | None = field(default=None, repr=False)
 
 
@@ -103,7 +103,7 @@ class Trainer:
         # np.zeros is lazily backed by the OS: only the rows a run fills take memory
         check_memory(min(config.buffer_size, config.steps), obs_dim, act_dim, force)
         self.rng = np.random.default_rng(config.seed)
-        self.agent = make_agent(config, obs_dim, act_dim, self.rng)
+        self.algorithm = make_algorithm(config, obs_dim, act_dim, self.rng)
         try:
             self.buffer = ReplayBuffer(config.buffer_size, obs_dim, act_dim)
         except MemoryError:
@@ -135,7 +135,8 @@ class Trainer:
         if not self.quiet:
             self.console.print(settings_table(cfg, self._run_facts(resumed)))
         if resumed:
-            update_config(self.run_dir, cfg, self.spaces, self.agent.facts(), self.step)  # --steps may move the total
+            # --steps may move the total
+            update_config(self.run_dir, cfg, self.spaces, self.algorithm.facts(), self.step)
         else:
             self.write_config()
             tensorboard.clear(self.run_dir)  # an earlier run's event files, in a folder it overwrites
@@ -198,7 +199,7 @@ class Trainer:
             if self.step <= self.config.learning_starts:
                 action = self.rng.uniform(-1.0, 1.0, self.spaces["act_dim"])
             else:
-                action = self.agent.act(self.obs, self.rng)
+                action = self.algorithm.act(self.obs, self.rng)
                 check_action(action, self.step)
             next_obs, reward, terminated, truncated, _ = step_env(env_id, self.env, self.scaler.to_env(action))
         except EnvFailure as exc:
@@ -226,17 +227,18 @@ class Trainer:
         with and without --tensorboard."""
         evaluating = self._evaluation_due()
         batch = self.buffer.sample(self.config.batch_size, self.rng)
-        metrics = self.agent.update(batch, self.rng, diagnostics=evaluating or logged)
-        extra = {} if evaluating else {k: metrics.pop(k) for k in self.agent.diagnostics if k in metrics}
+        metrics = self.algorithm.update(batch, self.rng, diagnostics=evaluating or logged)
+        extra = {} if evaluating else {k: metrics.pop(k) for k in self.algorithm.diagnostics if k in metrics}
         check_metrics(metrics, self.step)
         self.metrics = {**self.metrics, **metrics}
         if not logged:
             return None
-        shown = {**self.metrics, **self.agent.progress(self.metrics), **extra}  # alpha: the one the next update uses
+        # alpha: the one the next update uses
+        shown = {**self.metrics, **self.algorithm.progress(self.metrics), **extra}
         return {k: v for k, v in shown.items() if v is None or math.isfinite(v)}
 
     def _columns(self) -> tuple[str, ...]:
-        return progress_columns(self.agent.logged, self.agent.diagnostics)
+        return progress_columns(self.algorithm.logged, self.algorithm.diagnostics)
 
     def _evaluation_due(self) -> bool:
         return bool(self.config.eval_every) and self.step % self.config.eval_every == 0
@@ -245,7 +247,7 @@ class Trainer:
         """Evaluate the deterministic policy; its progress row (best.npz saved on a new best)."""
         try:
             returns = evaluate(
-                lambda o: self.agent.act(o, deterministic=True),
+                lambda o: self.algorithm.act(o, deterministic=True),
                 self.eval_env,
                 self.scaler,
                 self.config.eval_episodes,
@@ -261,7 +263,7 @@ class Trainer:
             "eval_return_std": float(returns.std()),
             "train_return": self.last_train_return,
             "steps_per_s": round(rate, 1),
-            **self.agent.progress(self.metrics),
+            **self.algorithm.progress(self.metrics),
         }
         self.evaluations.append(row)
         if self.best_eval is None or self.last_eval > self.best_eval:
@@ -272,8 +274,8 @@ class Trainer:
     def _report(self, reporter: Reporter, rate: float) -> None:
         """The progress bar (or a plain line) every 100 steps and at the last."""
         if self.step % 100 == 0 or self.step == self.config.steps:
-            logged = self.agent.progress(self.metrics)
-            shown = {name: logged[name] for name in self.agent.shown}
+            logged = self.algorithm.progress(self.metrics)
+            shown = {name: logged[name] for name in self.algorithm.shown}
             reporter.update(self.step, rate, self.last_train_return, self.last_eval, shown, self.clock.learning)
 
     def _stop_on_signal(self, signals: Signals) -> None:
@@ -337,7 +339,7 @@ class Trainer:
         """The rows the settings table shows after the settings."""
         facts = {
             "obs/act dims": f"{self.spaces['obs_dim']}/{self.spaces['act_dim']}",
-            **{name.replace("_", " "): fmt_target(value) for name, value in self.agent.facts().items()},
+            **{name.replace("_", " "): fmt_target(value) for name, value in self.algorithm.facts().items()},
             "kernels": fast.backend(),
             "run folder": str(self.run_dir),
         }
@@ -361,14 +363,14 @@ class Trainer:
             self.clock.steps_per_s(self.step),
             self.evaluations,
             learning_steps_per_s,
-            self.agent,
+            self.algorithm,
             self.buffer,
         )
 
     # -- checkpoints ----------------------------------------------------------
 
     def write_config(self) -> None:
-        write_config(self.run_dir, self.config, self.spaces, self.agent.facts())
+        write_config(self.run_dir, self.config, self.spaces, self.algorithm.facts())
 
     def state_dict(self) -> dict:
         """The loop's own state, as plain JSON values (copies): what the agent and the buffer do not hold.
@@ -432,7 +434,7 @@ class Trainer:
         """
         if self.saved_step == self.step:  # e.g. the final save right after an evaluation's
             return
-        check_parameters(self.agent, self.step)  # never overwrite a good checkpoint with a broken one
+        check_parameters(self.algorithm, self.step)  # never overwrite a good checkpoint with a broken one
         if self.board is not None:  # the events to this step on disk before the checkpoint commits
             self.board.flush()
         with resumable_writes(self.run_dir):
@@ -442,7 +444,7 @@ class Trainer:
                     self.buffer.state_dict(),
                     {"format": "aced-buffer", "format_version": checkpoint.FORMAT_VERSION, "step": self.step},
                 )
-                checkpoint.save_npz(self.run_dir / "checkpoint.npz", self.agent.state_dict(), self._meta())
+                checkpoint.save_npz(self.run_dir / "checkpoint.npz", self.algorithm.state_dict(), self._meta())
             except OSError:
                 (self.run_dir / checkpoint.BUFFER_NEXT).unlink(missing_ok=True)  # not committed: its space back
                 raise
@@ -453,7 +455,7 @@ class Trainer:
     def save_best(self) -> None:
         with resumable_writes(self.run_dir):
             checkpoint.save_npz(
-                self.run_dir / "best.npz", self.agent.state_dict(), self._meta(eval_return_mean=self.best_eval)
+                self.run_dir / "best.npz", self.algorithm.state_dict(), self._meta(eval_return_mean=self.best_eval)
             )
 
 
