@@ -1,5 +1,5 @@
 """Helpers the test files share: float32 closeness, finite-difference gradients, reference phi and m,
-the progress.csv header of an ACED run, and calling ``aced`` in this process.
+the progress.csv header of an ACED run, calling ``aced`` in this process, and a run folder written by hand.
 
 Imported as ``from helpers import ...``, as tests/toy_envs.py is imported: under pytest's default
 "prepend" import mode, tests/ (the folder of conftest.py, with no __init__.py) goes at the front of
@@ -7,6 +7,9 @@ sys.path, in the main process and in every pytest-xdist worker. conftest.py keep
 """
 
 from __future__ import annotations
+
+import csv
+import json
 
 import numpy as np
 
@@ -125,3 +128,28 @@ def assert_bit_identical(a: dict, b: dict, what: str = "") -> None:
     for k in a:
         assert a[k].dtype == b[k].dtype and a[k].shape == b[k].shape, (what, k)
         assert np.array_equal(a[k], b[k]), (what, k)
+
+
+def write_run(path, evals, steps=None, done=None, **settings):
+    """A run folder as aced train writes it: config.json and progress.csv (no checkpoint), its
+    evaluations ``evals`` a list of (step, return)."""
+    from aced_cli.training.config import TrainConfig
+
+    config = TrainConfig(**settings, steps=steps or (evals[-1][0] if evals else 10_000))
+    path.mkdir(parents=True)
+    (path / "config.json").write_text(json.dumps({"config": config.to_dict(), "spaces": {}}))
+    with open(path / "progress.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=ACED_COLUMNS)
+        w.writeheader()
+        for step, ret in evals:
+            w.writerow({"step": step, "time": step / 100, "eval_return_mean": ret, "eval_return_std": 1.0})
+    return path
+
+
+def _sac_settings() -> dict:
+    from aced_cli.runs.variants import PRESETS
+
+    return dict(PRESETS["sac"].overrides)
+
+
+SAC = _sac_settings()  # the settings of the sac preset, for write_run

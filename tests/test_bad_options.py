@@ -13,8 +13,7 @@ import tracemalloc
 
 import numpy as np
 import pytest
-from helpers import assert_one_sentence, run
-from test_report import write_run
+from helpers import assert_one_sentence, run, write_run
 
 import aced_cli
 from aced_cli import bandit as bandit_module

@@ -7,7 +7,7 @@ import shutil
 from pathlib import Path
 
 import pytest
-from test_report import SAC, write_run
+from helpers import SAC, write_run
 
 import aced_cli
 from aced_cli.cli import main

@@ -6,8 +6,7 @@ import sys
 
 import numpy as np
 import pytest
-from helpers import ACED_COLUMNS
-from test_report import SAC, write_run
+from helpers import ACED_COLUMNS, SAC, write_run
 
 from aced_cli.cli import main
 from aced_cli.results import plot as pl

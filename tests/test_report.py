@@ -8,30 +8,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import ACED_COLUMNS
+from helpers import SAC, write_run
 
 from aced_cli.cli import main
 from aced_cli.results import report as rp
 from aced_cli.results import stats, tables
 from aced_cli.runs.folders import find_runs
-from aced_cli.runs.variants import PRESETS
-from aced_cli.training.config import TrainConfig
-
-
-def write_run(path, evals, steps=None, done=None, **settings):
-    """A run folder as aced train writes it: config.json and progress.csv (no checkpoint)."""
-    config = TrainConfig(**settings, steps=steps or (evals[-1][0] if evals else 10_000))
-    path.mkdir(parents=True)
-    (path / "config.json").write_text(json.dumps({"config": config.to_dict(), "spaces": {}}))
-    with open(path / "progress.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=ACED_COLUMNS)
-        w.writeheader()
-        for step, ret in evals:
-            w.writerow({"step": step, "time": step / 100, "eval_return_mean": ret, "eval_return_std": 1.0})
-    return path
-
-
-SAC = dict(PRESETS["sac"].overrides)
 
 
 @pytest.fixture

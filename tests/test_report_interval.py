@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from test_report import SAC, write_run
+from helpers import SAC, write_run
 
 from aced_cli.cli import main
 from aced_cli.results import plot as pl
