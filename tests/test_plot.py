@@ -3,6 +3,7 @@
 import importlib.util
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -226,3 +227,21 @@ def test_a_metric_the_runs_algorithm_never_logs_is_said_so_not_awaited(tmp_path,
         "aced: warning: --metric alpha: td3 runs never log 'alpha' (only --algo aced runs do); "
         "their curves are not drawn\n"
     )
+
+
+def test_a_column_older_runs_never_wrote_is_said_so_and_an_empty_one_is_awaited(tmp_path, capsys):
+    """The committed SAC runs predate the gradient-ratio columns: "yet" would promise a value that never comes."""
+    import shutil
+
+    older = tmp_path / "older" / "sac" / "s0"
+    shutil.copytree(Path(__file__).resolve().parents[1] / "results" / "table3" / "Hopper-v4" / "sac" / "s0", older)
+    assert "action_grad_ratio" not in (older / "progress.csv").read_text().splitlines()[0]
+    assert main(["plot", str(tmp_path / "older"), "--metric", "grad-ratio"]) == 2
+    assert capsys.readouterr().err == (
+        "aced: error: no run has a 'action_grad_ratio' column in its progress.csv: these runs were made by a "
+        "version that did not log it\n"
+    )
+    # a run of today's columns with no value in them yet (evaluated before its first logged update)
+    write_run(tmp_path / "new" / "aced", [(200, -1e3)], steps=10_000, env="Pendulum-v1")
+    assert main(["plot", str(tmp_path / "new"), "--metric", "grad-ratio"]) == 2
+    assert capsys.readouterr().err == "aced: error: no run has a 'action_grad_ratio' value in its progress.csv yet\n"

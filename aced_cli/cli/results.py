@@ -173,6 +173,12 @@ def plot(
         warn(f"{why}; their curves are not drawn")
     drawn = pl.curves(grouped, metric, x, band)
     if not drawn:
+        runs = [r for group in grouped.values() for r in group if r.rows]
+        if runs and not any(column in row for r in runs for row in r.rows):  # the column is not in the files
+            raise UserError(
+                f"no run has a '{column}' column in its progress.csv: these runs were made by a version "
+                "that did not log it"
+            )
         raise UserError(f"no run has a '{column}' value in its progress.csv yet")
     if out is not None:
         try:
