@@ -13,6 +13,9 @@ import json
 
 import numpy as np
 
+from aced_cli.runs.variants import PRESETS
+from aced_cli.training.config import TrainConfig
+
 # What is exact and what is not. The same calls on the same machine (same shapes, same BLAS kernel,
 # same numba or NumPy pass) give the same bits: determinism, resume and numba against NumPy are
 # tested with exact equality. A one-row call against the same row inside a batch, or one BLAS kernel
@@ -133,8 +136,6 @@ def assert_bit_identical(a: dict, b: dict, what: str = "") -> None:
 def write_run(path, evals, steps=None, done=None, **settings):
     """A run folder as aced train writes it: config.json and progress.csv (no checkpoint), its
     evaluations ``evals`` a list of (step, return)."""
-    from aced_cli.training.config import TrainConfig
-
     config = TrainConfig(**settings, steps=steps or (evals[-1][0] if evals else 10_000))
     path.mkdir(parents=True)
     (path / "config.json").write_text(json.dumps({"config": config.to_dict(), "spaces": {}}))
@@ -146,10 +147,4 @@ def write_run(path, evals, steps=None, done=None, **settings):
     return path
 
 
-def _sac_settings() -> dict:
-    from aced_cli.runs.variants import PRESETS
-
-    return dict(PRESETS["sac"].overrides)
-
-
-SAC = _sac_settings()  # the settings of the sac preset, for write_run
+SAC = dict(PRESETS["sac"].overrides)  # the settings of the sac preset, for write_run

@@ -103,7 +103,8 @@ def damaged_state(state) -> str | None:
         if key not in state:
             return f"'{key}' is missing"
         value = state[key]
-        if not isinstance(value, kind) or (kind is int and isinstance(value, bool)) or (kind is int and value < 0):
+        counter = kind is int  # a count: a whole number >= 0, and JSON's true is not one
+        if not isinstance(value, kind) or (counter and (isinstance(value, bool) or value < 0)):
             return f"'{key}' is {json.dumps(value)[:40]}"
     return None
 
