@@ -1,6 +1,8 @@
 """--tensorboard: real event files of real runs, read back with TensorBoard's own readers; the run is
 the same with and without them; a resume appends from its step and writes no step twice."""
 
+import errno
+import io
 import json
 import shutil
 import subprocess
@@ -8,8 +10,11 @@ import sys
 
 import numpy as np
 import pytest
+from helpers import assert_one_sentence
 from tensorboard.backend.event_processing import event_accumulator
 from tensorboard.backend.event_processing.event_file_loader import EventFileLoader
+from tensorboardX import record_writer
+from tensorboardX.proto.event_pb2 import Event
 
 import aced_cli
 from aced_cli.cli import main
@@ -138,6 +143,47 @@ def test_a_resume_appends_from_its_step_and_writes_no_step_twice(full, tmp_path)
     assert stored["eval/return_mean"] == EVALUATED and stored["rollout/episode_return"] == EVALUATED
     assert all(stored[tag] == TRAINED for tag in TRAIN_TAGS)
     # resumed on episode boundaries, the run is the uninterrupted one: the same values at the same steps
+    again, once = scalars(run), scalars(full)
+    for tag in set(once) - {"time/steps_per_s"}:
+        assert again[tag] == once[tag], tag
+
+
+class FillingDisk(io.FileIO):
+    """A file on a disk with ``room`` bytes free: a write takes what fits, then the system refuses
+    with ENOSPC, as a real full disk does (under Python's own buffering, as for any file)."""
+
+    def __init__(self, path, room: int):
+        super().__init__(path, "wb")
+        self.room = room
+
+    def write(self, data) -> int:
+        if self.room <= 0:
+            raise OSError(errno.ENOSPC, "No space left on device")
+        taken = super().write(bytes(data[: self.room]))
+        self.room -= taken
+        return taken
+
+
+def test_a_full_disk_under_the_event_file_is_one_sentence_and_the_resume_is_the_whole_run(
+    full, tmp_path, monkeypatch, capsys
+):
+    # the disk fills partway through a record after step 600's, the checkpoint before it
+    (path,) = tensorboard.event_files(full)
+    records, _ = tensorboard.read_records(path)
+    room = sum(16 + len(r) for r in records if Event.FromString(r).step <= 600) + 40
+    monkeypatch.setattr(record_writer, "open_file", lambda name: io.BufferedWriter(FillingDisk(name, room)))
+    run = tmp_path / "run"
+    flags = ["--env", "Pendulum-v1", "--learning-starts", "100", "--eval-every", "200", "--eval-episodes", "1"]
+    flags += ["--hidden", "16,16", "--batch-size", "32", "--seed", "3", "--quiet", "--out", str(run)]
+    code = main(["train", *flags, "--steps", str(STEPS), "--tensorboard"])
+    (written,) = tensorboard.event_files(run)
+    assert_one_sentence(code, capsys.readouterr().err, f"cannot write {written}: No space left on device; ")
+    assert load_npz(run / "checkpoint.npz")[1]["step"] == 600  # step 800's save needed the event file first
+    monkeypatch.undo()  # space freed: the resume the sentence gives
+    assert main(["train", "--resume", str(run), "--steps", str(STEPS), "--quiet"]) == 0
+    assert "1 row after the checkpoint's step 600 is dropped" in capsys.readouterr().err  # step 800's
+    stored = raw_steps(run)
+    assert stored["eval/return_mean"] == EVALUATED and all(stored[tag] == TRAINED for tag in TRAIN_TAGS)
     again, once = scalars(run), scalars(full)
     for tag in set(once) - {"time/steps_per_s"}:
         assert again[tag] == once[tag], tag

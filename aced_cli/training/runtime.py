@@ -159,7 +159,8 @@ def _openblas_libs() -> list[ctypes.CDLL]:
     import numpy  # noqa: F401  (loads the BLAS)
 
     try:
-        maps = open("/proc/self/maps").read()
+        with open("/proc/self/maps") as f:
+            maps = f.read()
     except OSError:
         return []
     paths = sorted(set(re.findall(r"(/\S*openblas\S*\.so\S*)", maps)))

@@ -11,17 +11,20 @@ checkpoint puts every event up to the checkpoint's step on disk before the check
 session starts at its checkpoint's step, so it first drops, from the files of the sessions before it,
 every event past that step (logged after the checkpoint by a session that crashed or was killed):
 each step is then written once, for any reader of the files, not only hidden from TensorBoard's own
-as tensorboardX's ``purge_step`` would.
+as tensorboardX's ``purge_step`` would. A write the system refuses (a full disk) ends the session in one
+sentence naming the event file and how to go on, as a refused progress.csv row does.
 """
 
 from __future__ import annotations
 
+import contextlib
 import struct
 import time
 from pathlib import Path
 
 from ..errors import AcedError
-from ..files import atomic_write
+from ..files import atomic_write, write_error
+from .folder import resume_hint
 
 EVERY = 250  # steps between two writes of the training metrics (after the warm-up, one update a step)
 FOLDER = "tb"
@@ -62,13 +65,18 @@ class Board:
         from tensorboardX.proto.summary_pb2 import Summary
 
         self._event, self._summary = Event, Summary
-        folder = Path(run_dir) / FOLDER
-        folder.mkdir(exist_ok=True)
+        self.run_dir = Path(run_dir)
+        folder = self.run_dir / FOLDER
+        self.path = folder  # the file's own name once it is made
+        with self._refused():
+            folder.mkdir(exist_ok=True)
         for path in event_files(run_dir):
             keep_through(path, start_step)
         # the file name holds the session's start time and host (tensorboardX's); the start step, after
         # them, keeps two sessions of the same second apart and in order
-        self._writer = EventsWriter(str(folder / "events"), f".from{start_step:010d}")
+        with self._refused():
+            self._writer = EventsWriter(str(folder / "events"), f".from{start_step:010d}")
+        self.path = Path(self._writer._file_name)
 
     def train(self, step: int, metrics: dict, steps_per_s: float) -> None:
         values = {f"train/{name}": v for name, v in metrics.items() if v is not None}
@@ -84,14 +92,38 @@ class Board:
     def _write(self, step: int, values: dict) -> None:
         """One event holding the step's scalars (a Summary holds any number of them)."""
         summary = self._summary(value=[self._summary.Value(tag=t, simple_value=float(v)) for t, v in values.items()])
-        self._writer.write_event(self._event(wall_time=time.time(), step=int(step), summary=summary))
+        with self._refused():
+            self._writer.write_event(self._event(wall_time=time.time(), step=int(step), summary=summary))
 
     def flush(self) -> None:
         """Every event so far on disk (tensorboardX's flush syncs the file)."""
-        self._writer.flush()
+        with self._refused():
+            self._writer.flush()
 
     def close(self) -> None:
-        self._writer.close()
+        with self._refused():
+            self._writer.close()
+
+    def __enter__(self) -> Board:
+        return self
+
+    def __exit__(self, kind, *exc) -> bool:
+        """Closed however the session ends; where it ends in an error, that error is the one said."""
+        if kind is None:
+            self.close()
+        else:
+            with contextlib.suppress(OSError):
+                self.close()
+        return False
+
+    @contextlib.contextmanager
+    def _refused(self):
+        """A write the system refuses as one sentence: the event file, the system's words, what to do.
+        What reached the file past the last checkpoint (a cut record too) the resume drops."""
+        try:
+            yield
+        except OSError as exc:
+            raise write_error(self.path, exc, then=resume_hint(self.run_dir)) from None
 
 
 # ---------------------------------------------------------------------------

@@ -318,9 +318,9 @@ class Trainer:
             return
         self.board = tensorboard.Board(self.run_dir, self.step)
         try:
-            yield
+            with self.board:
+                yield
         finally:
-            self.board.close()
             self.board = None
 
     @contextlib.contextmanager
