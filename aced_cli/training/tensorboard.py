@@ -76,7 +76,7 @@ class Board:
         # them, keeps two sessions of the same second apart and in order
         with self._refused():
             self._writer = EventsWriter(str(folder / "events"), f".from{start_step:010d}")
-        self.path = Path(self._writer._file_name)
+        self.path = Path(getattr(self._writer, "_file_name", folder))  # tensorboardX's name for it
 
     def train(self, step: int, metrics: dict, steps_per_s: float) -> None:
         values = {f"train/{name}": v for name, v in metrics.items() if v is not None}
