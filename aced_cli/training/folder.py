@@ -94,12 +94,13 @@ def resume_hint(run_dir: Path) -> str:
 
 
 @contextlib.contextmanager
-def resumable_writes(run_dir: Path):
-    """A write of the run folder that the system refuses mid-run ends in its sentence and how to go on."""
+def resumable_writes(run_dir: Path, path: Path | None = None):
+    """A write of the run folder that the system refuses mid-run ends in its sentence and how to go on;
+    ``path`` names the file where the system's error does not (a buffered write's)."""
     try:
         yield
     except OSError as exc:  # a WriteError of atomic_write's, or an unlink's own
-        raise write_error(exc.filename or run_dir, exc, then=resume_hint(run_dir)) from None
+        raise write_error(exc.filename or path or run_dir, exc, then=resume_hint(run_dir)) from None
 
 
 def write_config(run_dir: Path, config: TrainConfig, spaces: dict, facts: dict, from_step: int = 0) -> None:

@@ -23,8 +23,8 @@ import time
 from pathlib import Path
 
 from ..errors import AcedError
-from ..files import atomic_write, write_error
-from .folder import resume_hint
+from ..files import atomic_write
+from .folder import resumable_writes
 
 EVERY = 250  # steps between two writes of the training metrics (after the warm-up, one update a step)
 FOLDER = "tb"
@@ -116,14 +116,10 @@ class Board:
                 self.close()
         return False
 
-    @contextlib.contextmanager
     def _refused(self):
         """A write the system refuses as one sentence: the event file, the system's words, what to do.
         What reached the file past the last checkpoint (a cut record too) the resume drops."""
-        try:
-            yield
-        except OSError as exc:
-            raise write_error(self.path, exc, then=resume_hint(self.run_dir)) from None
+        return resumable_writes(self.run_dir, self.path)
 
 
 # ---------------------------------------------------------------------------
