@@ -82,6 +82,33 @@ def test_a_finished_run_there_is_never_overwritten_and_an_unfinished_copy_is_rep
     assert "1 copied; 0 already there; 1 left as they were (see the warnings)" in captured.out
 
 
+def test_a_run_resumed_to_more_steps_replaces_its_shorter_copy_and_no_other_run_does(sweep, tmp_path, capsys):
+    into = tmp_path / "results"
+    assert main(["collect", str(sweep), str(into)]) == 0
+    capsys.readouterr()
+    runs = sweep / "Pendulum-v1" / "dm-power-0.25"
+    aced_cli.resume(runs / "s0", steps=900, quiet=True)  # as issue 32's runs went: to 100k, then 200k
+    aced_cli.resume(runs / "s1", steps=900, quiet=True)
+    copies = into / "Pendulum-v1" / "dm-power-0.25"
+    # s1's copy is another run of 600 steps: an earlier row differs, so the sweep's run does not extend it
+    lines = (copies / "s1" / "progress.csv").read_bytes().splitlines(keepends=True)
+    lines[1] = lines[1].replace(b",", b",9", 1)
+    (copies / "s1" / "progress.csv").write_bytes(b"".join(lines))
+    other = files_under(copies / "s1")
+    assert main(["collect", str(sweep), str(into)]) == 0
+    captured = capsys.readouterr()
+    assert files_under(copies / "s0") == {
+        name: (runs / "s0" / name).read_bytes() for name in ("config.json", "progress.csv")
+    }
+    assert "copied Pendulum-v1/dm-power-0.25/s0 -> " in captured.out
+    assert "(the same run, extended from 600 to 900 steps)" in captured.out
+    assert "1 copied; 0 already there; 1 left as they were" in captured.out
+    assert files_under(copies / "s1") == other and "holds another finished run than" in captured.err
+    assert main(["report", str(copies / "s0"), "--json"]) == 0
+    (read,) = json.loads(capsys.readouterr().out)["runs"]
+    assert (read["total_steps"], read["evaluated_to"], read["finished"]) == (900, 900, True)
+
+
 def test_a_dry_run_copies_nothing(sweep, tmp_path, capsys):
     assert main(["collect", str(sweep), str(tmp_path / "results"), "--dry-run"]) == 0
     out = capsys.readouterr().out

@@ -307,7 +307,8 @@ def collect(
 ):
     """Copy config.json and progress.csv of each finished run into a results tree, at the same path.
 
-    What aced report and aced plot read, without checkpoints and buffers; a finished run there is never overwritten.
+    What aced report and aced plot read, without checkpoints and buffers; a finished run there is never overwritten,
+    unless the sweep's run is that run resumed to more steps.
     """
     from ..results.collect import collect as collect_runs
     from ..runs.folders import find_runs
@@ -324,8 +325,10 @@ def collect(
         print(f"{verb} {rel} -> {into / rel}")
     for rel in done.replaced:
         print(f"{verb} {rel} -> {into / rel} (over an unfinished copy)")
+    for rel, was, now in done.extended:
+        print(f"{verb} {rel} -> {into / rel} (the same run, extended from {was:,} to {now:,} steps)")
     counts = [
-        f"{len(done.copied) + len(done.replaced)} {'to copy' if dry_run else 'copied'}",
+        f"{len(done.copied) + len(done.replaced) + len(done.extended)} {'to copy' if dry_run else 'copied'}",
         f"{len(done.present)} already there",
     ]
     if done.kept:

@@ -8,7 +8,9 @@ the two small files, at the same relative path (``<env>/<variant>/s<seed>``), wh
 - a run not yet finished stays where it is (it is counted, not copied);
 - a run already there with the same two files is left alone;
 - an unfinished or unreadable copy there (one copied by hand while the run still ran) is replaced;
-- a finished run there whose files differ is never overwritten: a warning names both folders;
+- a finished run there that the sweep's run extends (resumed with a larger ``--steps``: the same
+  settings, and the copy's evaluations are the first of the sweep's) is replaced by the longer run;
+- any other finished run there whose files differ is never overwritten: a warning names both folders;
 - a destination that holds the source is refused: the copies would be found beside the runs again.
 
 The same command sets up a new sweep folder from a results tree: ``aced collect results/table3
@@ -22,6 +24,7 @@ same command finishes it.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -41,6 +44,7 @@ class Collected:
     copied: list[Path]  # the runs' relative paths, copied (or, with dry_run, to be copied)
     replaced: list[Path]  # copied over an unfinished or unreadable copy
     present: list[Path]  # already there, the same files
+    extended: list[tuple[Path, int, int]]  # copied over the same run's shorter copy: (path, its steps, the sweep's)
     kept: list[Path]  # a finished run there differs: left as it was
     unfinished: list[Run]  # in the sweep, not finished: not copied
 
@@ -61,7 +65,7 @@ def collect(source: str | Path, into: str | Path, dry_run: bool = False) -> Coll
             f"{into} holds {source}: the copies would sit beside the runs, and aced report would read each "
             "twice; copy them to a folder outside it"
         )
-    done = Collected([], [], [], [], [])
+    done = Collected([], [], [], [], [], [])
     for run in find_runs([source]):
         if not run.finished:
             done.unfinished.append(run)
@@ -72,14 +76,17 @@ def collect(source: str | Path, into: str | Path, dry_run: bool = False) -> Coll
             if all((there / name).read_bytes() == (run.path / name).read_bytes() for name in SMALL_FILES):
                 done.present.append(rel)
                 continue
-            if _finished(there):
+            if not _finished(there):
+                done.replaced.append(rel)
+            elif (shorter := _extended_from(there, run.path)) is not None:
+                done.extended.append((rel, shorter, run.config.steps))
+            else:
                 warn(
                     f"{there} holds another finished run than {run.path} (their config.json or progress.csv "
                     "differ): left as it is"
                 )
                 done.kept.append(rel)
                 continue
-            done.replaced.append(rel)
         elif there.exists() and not there.is_dir():
             warn(f"{there} is a file, not a folder: {run.path} is not copied there")
             done.kept.append(rel)
@@ -106,3 +113,25 @@ def _finished(folder: Path) -> bool:
         return read_run(folder).finished
     except Exception:  # any damage to a copy of two small files: the finished run in the sweep replaces it
         return False
+
+
+RESUMABLE = ("steps", "threads")  # the settings a resume may change (aced train --resume --steps, --threads)
+
+
+def _extended_from(copy: Path, source: Path) -> int | None:
+    """The steps of the run copied in ``copy`` when the run in ``source`` is that run resumed to more
+    steps, else None: the same config.json but for the total steps (larger), the threads and the machines
+    added since, and the copy's progress.csv the first rows of the source's, byte for byte."""
+    try:
+        old, new = (json.loads((folder / "config.json").read_text()) for folder in (copy, source))
+        before, after = old.pop("config"), new.pop("config")
+        machines, since = old.pop("machines", []), new.pop("machines", [])
+        if old != new or any(before.get(k) != after.get(k) for k in {*before, *after} - set(RESUMABLE)):
+            return None  # another run
+        was, now = before["steps"], after["steps"]
+        if not (isinstance(was, int) and isinstance(now, int) and now > was) or since[: len(machines)] != machines:
+            return None
+        first = (copy / "progress.csv").read_bytes()
+        return was if (source / "progress.csv").read_bytes().startswith(first) else None
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):  # a damaged copy is another run's
+        return None
