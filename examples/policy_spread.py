@@ -39,7 +39,7 @@ def main(runs: list[str]) -> None:
         obs = buffer["obs"][rng.choice(len(buffer["obs"]), min(500, len(buffer["obs"])), replace=False)]
         a = agent.actor.sample(agent.actor_params, obs, 256, rng)[0]  # (256, B, n)
         std, center = a.std(axis=0).ravel(), np.abs(np.median(a, axis=0)).ravel()
-        cfg = agent.config
+        cfg = agent.options  # its ACEDSettings
         print(
             f"{run}: step {meta['step']}, {cfg.policy} {cfg.reg}, alpha {agent.alpha:.2f}, action std per state "
             f"and dimension: median {np.median(std):.3f}"

@@ -656,6 +656,16 @@ def test_float32_computation_agrees_with_float64(name):
 def test_the_policy_spread_example_finds_the_std_at_which_f_reaches_the_target():
     """examples/policy_spread.py: at the centre, the target law itself (tanh(0.09 Z): std 0.0898);
     towards the bounds a narrow law's F falls, so reaching T takes a wider one."""
+    example = policy_spread_example()
+    target = ged.target_value("power-0.25", 1, 0.09)
+    rng = np.random.default_rng(0)
+    at_centre = example.std_reaching(target, "power-0.25", 0.0, rng)
+    assert at_centre == pytest.approx(np.tanh(0.09 * rng.standard_normal(200_000)).std(), rel=0.05)
+    widths = [example.std_reaching(target, "power-0.25", c, rng) for c in (0.3, 0.6, 0.9)]
+    assert at_centre < widths[0] < widths[1] < widths[2] and widths[2] > 5 * at_centre
+
+
+def policy_spread_example():
     import importlib.util
     from pathlib import Path
 
@@ -663,9 +673,26 @@ def test_the_policy_spread_example_finds_the_std_at_which_f_reaches_the_target()
     spec = importlib.util.spec_from_file_location("policy_spread", path)
     example = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(example)
-    target = ged.target_value("power-0.25", 1, 0.09)
-    rng = np.random.default_rng(0)
-    at_centre = example.std_reaching(target, "power-0.25", 0.0, rng)
-    assert at_centre == pytest.approx(np.tanh(0.09 * rng.standard_normal(200_000)).std(), rel=0.05)
-    widths = [example.std_reaching(target, "power-0.25", c, rng) for c in (0.3, 0.6, 0.9)]
-    assert at_centre < widths[0] < widths[1] < widths[2] and widths[2] > 5 * at_centre
+    return example
+
+
+def test_the_policy_spread_example_reads_a_run_folder_and_bins_every_state_and_dimension(tmp_path, capsys):
+    """The example end to end on a real run folder: its step and alpha are the checkpoint's, and the bins
+    of |median action| share out all (state, dimension) pairs (those of a bin under 10 are not shown)."""
+    import re
+
+    import aced_cli
+    from aced_cli.training import checkpoint
+
+    run = tmp_path / "run"
+    aced_cli.train(
+        env="Pendulum-v1", steps=400, learning_starts=200, eval_every=0, hidden=(16, 16), out=run, quiet=True
+    )
+    policy_spread_example().main([str(run)])
+    out = capsys.readouterr().out
+    agent, meta = checkpoint.load_algorithm_checkpoint(run / "checkpoint.npz")
+    assert out.startswith(f"{run}: step 400, dm ged, alpha {agent.alpha:.2f}, action std per state and dimension")
+    shares = [int(share) for share in re.findall(r"\):\s+(\d+)% of them", out)]
+    # the 500 buffer states of Pendulum's one dimension: each share rounded, each bin left out under 2%
+    assert shares and 100 - 2 * (5 - len(shares)) - len(shares) / 2 <= sum(shares) <= 100 + len(shares) / 2
+    assert all(float(std) > 0 for std in re.findall(r"F reaches T there at std ([0-9.]+)", out))
