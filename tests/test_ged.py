@@ -652,6 +652,17 @@ def test_float32_computation_agrees_with_float64(name):
     np.testing.assert_allclose(vg32, ged.gmd_value_and_grad(a)[0], rtol=2e-5)
 
 
+def policy_spread_example():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "policy_spread.py"
+    spec = importlib.util.spec_from_file_location("policy_spread", path)
+    example = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(example)
+    return example
+
+
 @pytest.mark.long
 def test_the_policy_spread_example_finds_the_std_at_which_f_reaches_the_target():
     """examples/policy_spread.py: at the centre, the target law itself (tanh(0.09 Z): std 0.0898);
@@ -663,17 +674,6 @@ def test_the_policy_spread_example_finds_the_std_at_which_f_reaches_the_target()
     assert at_centre == pytest.approx(np.tanh(0.09 * rng.standard_normal(200_000)).std(), rel=0.05)
     widths = [example.std_reaching(target, "power-0.25", c, rng) for c in (0.3, 0.6, 0.9)]
     assert at_centre < widths[0] < widths[1] < widths[2] and widths[2] > 5 * at_centre
-
-
-def policy_spread_example():
-    import importlib.util
-    from pathlib import Path
-
-    path = Path(__file__).resolve().parents[1] / "examples" / "policy_spread.py"
-    spec = importlib.util.spec_from_file_location("policy_spread", path)
-    example = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(example)
-    return example
 
 
 def test_the_policy_spread_example_reads_a_run_folder_and_bins_every_state_and_dimension(tmp_path, capsys):

@@ -24,13 +24,12 @@ same command finishes it.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import AcedError, warn
 from ..files import atomic_write, write_error
-from ..runs.folders import Run, find_runs, read_run
+from ..runs.folders import Run, algorithmic_settings, find_runs, read_run
 
 SMALL_FILES = ("progress.csv", "config.json")  # in the order they are written: config.json makes a run
 
@@ -76,10 +75,11 @@ def collect(source: str | Path, into: str | Path, dry_run: bool = False) -> Coll
             if all((there / name).read_bytes() == (run.path / name).read_bytes() for name in SMALL_FILES):
                 done.present.append(rel)
                 continue
-            if not _finished(there):
+            copy = _read(there)
+            if copy is None or not copy.finished:
                 done.replaced.append(rel)
-            elif (shorter := _extended_from(there, run.path)) is not None:
-                done.extended.append((rel, shorter, run.config.steps))
+            elif _extends(run, copy):
+                done.extended.append((rel, copy.config.steps, run.config.steps))
             else:
                 warn(
                     f"{there} holds another finished run than {run.path} (their config.json or progress.csv "
@@ -107,31 +107,22 @@ def collect(source: str | Path, into: str | Path, dry_run: bool = False) -> Coll
     return done
 
 
-def _finished(folder: Path) -> bool:
-    """Whether the copy in ``folder`` is a finished run (an unreadable one counts as not: it is replaced)."""
+def _read(folder: Path) -> Run | None:
+    """The copy in ``folder``, or None where it is unreadable (it is replaced)."""
     try:
-        return read_run(folder).finished
+        return read_run(folder)
     except Exception:  # any damage to a copy of two small files: the finished run in the sweep replaces it
-        return False
-
-
-RESUMABLE = ("steps", "threads")  # the settings a resume may change (aced train --resume --steps, --threads)
-
-
-def _extended_from(copy: Path, source: Path) -> int | None:
-    """The steps of the run copied in ``copy`` when the run in ``source`` is that run resumed to more
-    steps, else None: the same config.json but for the total steps (larger), the threads and the machines
-    added since, and the copy's progress.csv the first rows of the source's, byte for byte."""
-    try:
-        old, new = (json.loads((folder / "config.json").read_text()) for folder in (copy, source))
-        before, after = old.pop("config"), new.pop("config")
-        machines, since = old.pop("machines", []), new.pop("machines", [])
-        if old != new or any(before.get(k) != after.get(k) for k in {*before, *after} - set(RESUMABLE)):
-            return None  # another run
-        was, now = before["steps"], after["steps"]
-        if not (isinstance(was, int) and isinstance(now, int) and now > was) or since[: len(machines)] != machines:
-            return None
-        first = (copy / "progress.csv").read_bytes()
-        return was if (source / "progress.csv").read_bytes().startswith(first) else None
-    except (OSError, ValueError, KeyError, TypeError, AttributeError):  # a damaged copy is another run's
         return None
+
+
+def _extends(run: Run, copy: Run) -> bool:
+    """Whether ``run`` is the run copied in ``copy`` resumed to more steps: the same env, seed and
+    algorithmic settings, more steps, the copy's machines its first ones, and the copy's progress.csv
+    the first rows of its own, byte for byte."""
+    return (
+        (run.config.env, run.config.seed) == (copy.config.env, copy.config.seed)
+        and algorithmic_settings(run.config) == algorithmic_settings(copy.config)
+        and run.config.steps > copy.config.steps
+        and run.machines[: len(copy.machines)] == copy.machines
+        and (run.path / "progress.csv").read_bytes().startswith((copy.path / "progress.csv").read_bytes())
+    )
